@@ -1,0 +1,24 @@
+//! Velocity-kinematics firmware for the 5-DOF Lynx (AL5D-class) arm.
+//!
+//! `no_std`, no heap, no `unsafe`, generic over the scalar (`f32`, `f64`, fixed point).
+//! Layers, from the bottom: the robot description ([`robot`]), kinematics ([`fk`],
+//! [`jacobian`], [`twist`], [`ik`], [`singularity`]), motion ([`orientation`], [`motion`],
+//! [`trajectory`], [`preflight`], [`control`]), and the wires ([`servo`], [`link`]).
+#![no_std]
+#![forbid(unsafe_code)]
+#![deny(missing_docs)]
+#![cfg_attr(
+    not(test),
+    deny(
+        clippy::unwrap_used,
+        clippy::expect_used,
+        clippy::panic,
+        clippy::indexing_slicing,
+        clippy::unreachable,
+        clippy::todo
+    )
+)]
+
+pub mod motion;
+pub mod robot;
+pub mod scalar;

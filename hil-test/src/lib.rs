@@ -1,0 +1,1 @@
+//! `lynx-hil`: the firmware and the plant in lockstep, joined only through bytes.

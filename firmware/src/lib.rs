@@ -19,6 +19,12 @@
     )
 )]
 
+#[cfg(test)]
+extern crate std;
+
+pub mod fk;
+pub mod jacobian;
 pub mod motion;
 pub mod robot;
 pub mod scalar;
+pub mod twist;

@@ -1,0 +1,151 @@
+//! The analytic 6x5 geometric Jacobian: rows (v, omega), both in frame 0, reference point
+//! the tool point.
+//!
+//! Columns, with K the tool's distance from the base axis and Z its height above the
+//! shoulder (the seed's pre-lab result, with Table 2's joint 4 and 5 entries corrected:
+//! DESIGN errata 5):
+//!
+//! ```text
+//! J1 = (-s1 K, c1 K, 0 | 0, 0, 1)
+//! J2 = (c1 Z, s1 Z, -K | -s1, c1, 0)
+//! J3 = (c1 Z3, s1 Z3, -K3 | -s1, c1, 0)     Z3 = -s23 a3 - s234 d5, K3 = c23 a3 + c234 d5
+//! J4 = (-c1 s234 d5, -s1 s234 d5, -c234 d5 | -s1, c1, 0)
+//! J5 = (0, 0, 0 | c1 c234, s1 c234, -s234)  (joint 5 turns about the approach axis)
+//! ```
+
+use nalgebra::{SMatrix, SVector};
+
+use crate::fk::{Trig, height_above_shoulder, reach};
+use crate::robot::{JOINTS, Joints, Robot};
+use crate::scalar::Real;
+
+/// The 6x5 Jacobian.
+pub type Jacobian<T> = SMatrix<T, 6, JOINTS>;
+
+/// A twist (v, omega) of the tool point in frame 0 (m/s, rad/s).
+pub type Twist<T> = SVector<T, 6>;
+
+/// The Jacobian from precomputed sines and cosines.
+pub fn jacobian_from_trig<T: Real>(robot: &Robot<T>, t: &Trig<T>) -> Jacobian<T> {
+    let k = reach(robot, t);
+    let z = height_above_shoulder(robot, t);
+    let k3 = t.c23 * robot.a3 + t.c234 * robot.d5;
+    let z3 = -(t.s23 * robot.a3 + t.s234 * robot.d5);
+    let k4 = t.c234 * robot.d5;
+    let z4 = -(t.s234 * robot.d5);
+    let zero = T::zero();
+    let (s1, c1) = (t.s1, t.c1);
+    Jacobian::from_row_slice(&[
+        -s1 * k,
+        c1 * z,
+        c1 * z3,
+        c1 * z4,
+        zero, //
+        c1 * k,
+        s1 * z,
+        s1 * z3,
+        s1 * z4,
+        zero, //
+        zero,
+        -k,
+        -k3,
+        -k4,
+        zero, //
+        zero,
+        -s1,
+        -s1,
+        -s1,
+        c1 * t.c234, //
+        zero,
+        c1,
+        c1,
+        c1,
+        s1 * t.c234, //
+        T::one(),
+        zero,
+        zero,
+        zero,
+        -t.s234,
+    ])
+}
+
+/// The Jacobian at `q`.
+pub fn jacobian<T: Real>(robot: &Robot<T>, q: &Joints<T>) -> Jacobian<T> {
+    jacobian_from_trig(robot, &Trig::new(q))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::fk::tool_pose;
+    use nalgebra::{Matrix3, Vector3};
+
+    fn lcg(seed: &mut u64) -> f64 {
+        *seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (*seed >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    /// omega from R(q + h e_i) R(q - h e_i)^T = exp(2h [omega]x): the rotation's log, taken
+    /// from the skew part (accurate to O(angle^3) for the tiny angles here; an acos-based
+    /// log loses half the digits).
+    fn log_so3(m: &Matrix3<f64>) -> Vector3<f64> {
+        let a = (m - m.transpose()) * 0.5;
+        let w = Vector3::new(a[(2, 1)], a[(0, 2)], a[(1, 0)]);
+        // sin(angle) * axis -> angle * axis.
+        let s = w.norm();
+        if s > 0.0 { w * (s.asin() / s) } else { w }
+    }
+
+    #[test]
+    fn jacobian_matches_central_differences_of_fk_at_1000_configurations() {
+        let r = Robot::<f64>::lynx();
+        let mut seed = 7u64;
+        let h = 1e-6;
+        let mut worst = 0.0f64;
+        for _ in 0..1000 {
+            let q = Joints::from_fn(|i, _| r.lower[i] + (r.upper[i] - r.lower[i]) * lcg(&mut seed));
+            let j = jacobian(&r, &q);
+            for i in 0..5 {
+                let mut qp = q;
+                let mut qm = q;
+                qp[i] += h;
+                qm[i] -= h;
+                let (pp, pm) = (tool_pose(&r, &qp), tool_pose(&r, &qm));
+                let v = (pp.translation - pm.translation) / (2.0 * h);
+                let w = log_so3(&(pp.rotation * pm.rotation.transpose())) / (2.0 * h);
+                for row in 0..3 {
+                    worst = worst.max((j[(row, i)] - v[row]).abs());
+                    worst = worst.max((j[(row + 3, i)] - w[row]).abs());
+                }
+            }
+        }
+        assert!(worst < 1e-8, "worst column error {worst}");
+    }
+
+    #[test]
+    fn table2_single_joint_twists_at_zero() {
+        // The seed's Table 2 with errata 5: joint 4 moves the tool point down by d5 per rad,
+        // joint 5 turns about x0 and moves nothing.
+        let r = Robot::<f64>::lynx();
+        let j = jacobian(&r, &Joints::zeros());
+        let (a2, a3, d5) = (r.a2, r.a3, r.d5);
+        let want = [
+            [0.0, a3 + d5, 0.0, 0.0, 0.0, 1.0],
+            [a2, 0.0, -(a3 + d5), 0.0, 1.0, 0.0],
+            [0.0, 0.0, -(a3 + d5), 0.0, 1.0, 0.0],
+            [0.0, 0.0, -d5, 0.0, 1.0, 0.0],
+            [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
+        ];
+        for (col, w) in want.iter().enumerate() {
+            for (row, &x) in w.iter().enumerate() {
+                assert!(
+                    (j[(row, col)] - x).abs() < 1e-12,
+                    "J[{row},{col}] = {} want {x}",
+                    j[(row, col)]
+                );
+            }
+        }
+    }
+}

@@ -27,4 +27,5 @@ pub mod jacobian;
 pub mod motion;
 pub mod robot;
 pub mod scalar;
+pub mod servo;
 pub mod twist;

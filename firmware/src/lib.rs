@@ -24,6 +24,7 @@ extern crate std;
 
 pub mod fk;
 pub mod jacobian;
+pub mod link;
 pub mod motion;
 pub mod robot;
 pub mod scalar;

@@ -1,0 +1,295 @@
+//! Framing: message -> postcard -> CRC-32C (little-endian) -> COBS -> `0x00`.
+//!
+//! The CRC is CRC-32C (Castagnoli, `CRC_32_ISCSI`) rather than a CRC-16: frames reach a few
+//! hundred bytes, where CRC-16 leaves 1 in 65 536 random corruptions undetected, and a
+//! wrong motion command moves hardware. CRC-32C keeps Hamming distance 6 over every frame
+//! this protocol sends (up to 5 243 bits, against 268 for the IEEE CRC-32), for two more
+//! bytes per frame.
+//!
+//! The [`Decoder`] checks the CRC before decoding, so a corrupted frame is counted as a
+//! CRC error, and a well-framed message of another schema as a decode error.
+
+use core::fmt;
+
+use crc::{CRC_32_ISCSI, Crc};
+use postcard::ser_flavors::{Cobs, Slice, crc::CrcModifier};
+use serde::de::DeserializeOwned;
+use serde::{Deserialize, Serialize};
+
+/// The frame check: CRC-32C.
+pub const CRC: Crc<u32> = Crc::<u32>::new(&CRC_32_ISCSI);
+
+/// Bytes of CRC after the postcard payload.
+pub const CRC_LEN: usize = 4;
+
+/// The largest frame (delimiter included) that carries a payload of `payload_len` bytes.
+pub const fn max_frame_len(payload_len: usize) -> usize {
+    cobs::max_encoding_length(payload_len + CRC_LEN) + 1
+}
+
+/// Why [`encode`] wrote nothing usable.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum EncodeError {
+    /// The buffer cannot hold the frame.
+    BufferFull {
+        /// The buffer's length.
+        capacity: usize,
+        /// The postcard payload's length (the frame needs up to
+        /// [`max_frame_len`] of it).
+        payload: usize,
+    },
+    /// postcard refused the value (cannot happen for this protocol's messages, whose
+    /// containers all have known lengths).
+    Serialize(postcard::Error),
+}
+
+impl fmt::Display for EncodeError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            EncodeError::BufferFull { capacity, payload } => write!(
+                f,
+                "frame buffer of {capacity} bytes too small for a {payload}-byte payload \
+                 (frame up to {} bytes)",
+                max_frame_len(*payload)
+            ),
+            EncodeError::Serialize(e) => write!(f, "serialization failed: {e}"),
+        }
+    }
+}
+
+/// Encodes `message` as one frame at the start of `buf` and returns the frame's length
+/// (delimiter included). All or nothing: on error the buffer holds no frame to send.
+pub fn encode<M: Serialize + ?Sized>(message: &M, buf: &mut [u8]) -> Result<usize, EncodeError> {
+    let capacity = buf.len();
+    let written = Cobs::try_new(Slice::new(buf))
+        .and_then(|cobs| {
+            postcard::serialize_with_flavor(message, CrcModifier::new(cobs, CRC.digest()))
+        })
+        .map(|frame| frame.len());
+    written.map_err(|e| match e {
+        postcard::Error::SerializeBufferFull => EncodeError::BufferFull {
+            capacity,
+            payload: postcard::serialize_with_flavor(
+                message,
+                postcard::ser_flavors::Size::default(),
+            )
+            .unwrap_or(0),
+        },
+        other => EncodeError::Serialize(other),
+    })
+}
+
+/// Why a received frame was dropped. Each kind has its counter in [`Counters`].
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum FrameError {
+    /// More than the decoder's capacity arrived without a delimiter; the rest up to the
+    /// next `0x00` is discarded.
+    Oversize {
+        /// The decoder's capacity (bytes).
+        limit: usize,
+    },
+    /// The bytes are not valid COBS.
+    Cobs {
+        /// The encoded frame's length (bytes).
+        len: usize,
+    },
+    /// Too few bytes to hold a CRC.
+    TooShort {
+        /// The decoded length (bytes).
+        len: usize,
+        /// The least a frame holds.
+        min: usize,
+    },
+    /// The CRC does not match.
+    Crc {
+        /// The CRC computed over the payload.
+        computed: u32,
+        /// The CRC the frame carries.
+        received: u32,
+    },
+    /// The CRC matches but the payload is not a message of the expected type.
+    Decode(postcard::Error),
+    /// A message decoded but bytes were left over.
+    TrailingBytes {
+        /// How many.
+        extra: usize,
+    },
+}
+
+impl fmt::Display for FrameError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            FrameError::Oversize { limit } => {
+                write!(f, "frame longer than the limit of {limit} bytes")
+            }
+            FrameError::Cobs { len } => write!(f, "invalid COBS in a {len}-byte frame"),
+            FrameError::TooShort { len, min } => {
+                write!(f, "frame of {len} bytes, shorter than the minimum {min}")
+            }
+            FrameError::Crc { computed, received } => write!(
+                f,
+                "CRC mismatch: frame carries {received:#010x}, payload gives {computed:#010x}"
+            ),
+            FrameError::Decode(e) => write!(f, "payload does not decode: {e}"),
+            FrameError::TrailingBytes { extra } => {
+                write!(f, "{extra} bytes left after the message (limit 0)")
+            }
+        }
+    }
+}
+
+/// Frames received and dropped, by kind. Counters saturate rather than wrap.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct Counters {
+    /// Frames that decoded into a message.
+    pub frames_ok: u32,
+    /// [`FrameError::Oversize`].
+    pub oversize: u32,
+    /// [`FrameError::Cobs`].
+    pub cobs: u32,
+    /// [`FrameError::TooShort`].
+    pub too_short: u32,
+    /// [`FrameError::Crc`].
+    pub crc: u32,
+    /// [`FrameError::Decode`] and [`FrameError::TrailingBytes`].
+    pub decode: u32,
+}
+
+impl Counters {
+    /// Number of counters (for the wire-size bound).
+    pub(crate) const FIELDS: usize = 6;
+
+    /// All errors, of every kind.
+    pub fn errors(&self) -> u32 {
+        self.oversize
+            .saturating_add(self.cobs)
+            .saturating_add(self.too_short)
+            .saturating_add(self.crc)
+            .saturating_add(self.decode)
+    }
+
+    fn count<M>(&mut self, result: &Result<M, FrameError>) {
+        let counter = match result {
+            Ok(_) => &mut self.frames_ok,
+            Err(FrameError::Oversize { .. }) => &mut self.oversize,
+            Err(FrameError::Cobs { .. }) => &mut self.cobs,
+            Err(FrameError::TooShort { .. }) => &mut self.too_short,
+            Err(FrameError::Crc { .. }) => &mut self.crc,
+            Err(FrameError::Decode(_) | FrameError::TrailingBytes { .. }) => &mut self.decode,
+        };
+        *counter = counter.saturating_add(1);
+    }
+}
+
+/// A streaming frame decoder holding at most `N` encoded bytes (the delimiter excluded):
+/// use `N` = [`crate::link::MAX_FRAME_LEN`]. No allocation; never panics.
+///
+/// Empty frames (two delimiters in a row) are ignored without counting: a sender may
+/// start with a `0x00` to end whatever garbage the line carried before.
+#[derive(Debug, Clone)]
+pub struct Decoder<const N: usize> {
+    buf: [u8; N],
+    len: usize,
+    discarding: bool,
+    counters: Counters,
+}
+
+impl<const N: usize> Default for Decoder<N> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl<const N: usize> Decoder<N> {
+    /// An empty decoder.
+    pub const fn new() -> Self {
+        Decoder {
+            buf: [0; N],
+            len: 0,
+            discarding: false,
+            counters: Counters {
+                frames_ok: 0,
+                oversize: 0,
+                cobs: 0,
+                too_short: 0,
+                crc: 0,
+                decode: 0,
+            },
+        }
+    }
+
+    /// Feeds received bytes, in chunks of any size; calls `on_frame` once per complete
+    /// frame (a message or why it was dropped) and once per oversize frame, in order.
+    pub fn push<M: DeserializeOwned>(
+        &mut self,
+        bytes: &[u8],
+        mut on_frame: impl FnMut(Result<M, FrameError>),
+    ) {
+        for &byte in bytes {
+            if byte == 0 {
+                let was_discarding = core::mem::replace(&mut self.discarding, false);
+                let len = core::mem::replace(&mut self.len, 0);
+                if was_discarding || len == 0 {
+                    continue;
+                }
+                let result = self.decode_frame(len);
+                self.counters.count(&result);
+                on_frame(result);
+            } else if !self.discarding {
+                if let Some(slot) = self.buf.get_mut(self.len) {
+                    *slot = byte;
+                    self.len += 1;
+                } else {
+                    self.discarding = true;
+                    self.len = 0;
+                    let result = Err(FrameError::Oversize { limit: N });
+                    self.counters.count::<M>(&result);
+                    on_frame(result);
+                }
+            }
+        }
+    }
+
+    fn decode_frame<M: DeserializeOwned>(&mut self, len: usize) -> Result<M, FrameError> {
+        let encoded = self
+            .buf
+            .get_mut(..len)
+            .ok_or(FrameError::Oversize { limit: N })?;
+        let decoded_len = cobs::decode_in_place(encoded).map_err(|_| FrameError::Cobs { len })?;
+        let decoded = encoded.get(..decoded_len).ok_or(FrameError::Cobs { len })?;
+        let (payload, crc_bytes) =
+            decoded
+                .split_last_chunk::<CRC_LEN>()
+                .ok_or(FrameError::TooShort {
+                    len: decoded_len,
+                    min: CRC_LEN,
+                })?;
+        let received = u32::from_le_bytes(*crc_bytes);
+        let computed = CRC.checksum(payload);
+        if computed != received {
+            return Err(FrameError::Crc { computed, received });
+        }
+        let (message, rest) = postcard::take_from_bytes(payload).map_err(FrameError::Decode)?;
+        if rest.is_empty() {
+            Ok(message)
+        } else {
+            Err(FrameError::TrailingBytes { extra: rest.len() })
+        }
+    }
+
+    /// The counters so far.
+    pub fn counters(&self) -> Counters {
+        self.counters
+    }
+
+    /// Whether a frame is partly received (or being discarded).
+    pub fn is_mid_frame(&self) -> bool {
+        self.len > 0 || self.discarding
+    }
+
+    /// Drops any partial frame (the counters stay).
+    pub fn reset(&mut self) {
+        self.len = 0;
+        self.discarding = false;
+    }
+}

@@ -23,8 +23,10 @@
 extern crate std;
 
 pub mod fk;
+pub mod ik;
 pub mod jacobian;
 pub mod motion;
 pub mod robot;
 pub mod scalar;
+pub mod singularity;
 pub mod twist;

@@ -1,0 +1,481 @@
+//! Analytic position inverse kinematics for a tool pose (the seed's 'Lab 2' method).
+//!
+//! 1. The wrist centre is the tool point moved back along the approach axis by d5.
+//! 2. q1 = atan2(w_y, w_x), or that plus pi (the base flipped, reaching over backwards).
+//! 3. In the arm's plane the shoulder, elbow and wrist form a two-link chain:
+//!    |w - shoulder|^2 = a2^2 + a3^2 - 2 a2 a3 s3 gives s3, and c3 = +-sqrt(1 - s3^2) the
+//!    elbow up (c3 >= 0, as at q = 0) and elbow down branches; then q2 from the angle of the
+//!    wrist centre.
+//! 4. q4 from the pitch of the approach axis in the plane (q2 + q3 + q4 = -phi).
+//! 5. q5 from the roll about the approach axis.
+//!
+//! A 5-DOF arm cannot reach every orientation: the approach axis must lie in the vertical
+//! plane through the base axis and the wrist centre (theta = atan2(y, x), the seed's
+//! equation 2). A pose whose approach axis leaves that plane is refused with the angle by
+//! which it misses ([`IkError::OrientationInfeasible`]), never silently projected.
+
+use core::fmt;
+
+use heapless::Vec;
+use nalgebra::Vector3;
+
+use crate::fk::{Pose, euler_rotation};
+use crate::robot::{JOINTS, Joints, Robot};
+use crate::scalar::{Real, atan2, from_f64, hypot, is_finite, sqrt, to_f64, wrap_angle};
+
+/// Which way the elbow bends.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Elbow {
+    /// cos q3 >= 0: the elbow above the line from shoulder to wrist, as at q = 0.
+    Up,
+    /// cos q3 < 0.
+    Down,
+}
+
+/// Which way the base faces the target.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Base {
+    /// q1 = atan2(w_y, w_x): the arm faces the wrist centre.
+    Front,
+    /// q1 = atan2(w_y, w_x) + pi: the arm reaches over backwards.
+    Back,
+}
+
+/// A joint outside its limits.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LimitViolation {
+    /// Joint index, 0-based (joint 1 is 0).
+    pub joint: usize,
+    /// The joint's value (rad).
+    pub value: f64,
+    /// The limit it passes (rad).
+    pub limit: f64,
+}
+
+impl fmt::Display for LimitViolation {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "q{} = {:.4} rad is beyond its limit {:.4} rad",
+            self.joint + 1,
+            self.value,
+            self.limit
+        )
+    }
+}
+
+/// One inverse-kinematics solution.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Branch<T: Real> {
+    /// Joint angles, each wrapped into (-pi, pi].
+    pub q: Joints<T>,
+    /// Elbow branch.
+    pub elbow: Elbow,
+    /// Base branch.
+    pub base: Base,
+    /// The first joint outside its limits, if any.
+    pub violation: Option<LimitViolation>,
+}
+
+impl<T: Real> Branch<T> {
+    /// True when every joint is within its limits.
+    pub fn within_limits(&self) -> bool {
+        self.violation.is_none()
+    }
+}
+
+/// Why a pose has no solution.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum IkError {
+    /// An entry of the pose is NaN or infinite.
+    NotFinite {
+        /// `rotation` or `translation`.
+        field: &'static str,
+        /// Entry index (column-major for the rotation).
+        index: usize,
+    },
+    /// The rotation part is not orthonormal.
+    NotARotation {
+        /// Largest entry of |R^T R - I|.
+        deviation: f64,
+        /// The tolerance.
+        limit: f64,
+    },
+    /// The wrist centre is out of the two-link chain's reach.
+    Unreachable {
+        /// Distance (m) by which the wrist centre is beyond the outer (positive) or inside
+        /// the inner (negative) boundary of the reachable annulus.
+        distance: f64,
+    },
+    /// The approach axis is not in the plane through the base axis and the wrist centre.
+    OrientationInfeasible {
+        /// How far from feasible (rad): the larger of the approach axis' angle out of the
+        /// best plane through the base axis and the wrist centre's distance from it over a3.
+        angle: f64,
+        /// The tolerance.
+        limit: f64,
+    },
+    /// Every branch leaves some joint's limits (the branch closest to the limits is named).
+    OutsideLimits(LimitViolation),
+}
+
+impl fmt::Display for IkError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            IkError::NotFinite { field, index } => {
+                write!(f, "pose {field}[{index}] is not a finite number")
+            }
+            IkError::NotARotation { deviation, limit } => {
+                write!(
+                    f,
+                    "pose rotation is not orthonormal: |R^T R - I| = {deviation:.2e} > {limit:.2e}"
+                )
+            }
+            IkError::Unreachable { distance } if *distance >= 0.0 => {
+                write!(
+                    f,
+                    "unreachable: the wrist centre is {:.1} mm beyond the arm's reach",
+                    distance * 1e3
+                )
+            }
+            IkError::Unreachable { distance } => write!(
+                f,
+                "unreachable: the wrist centre is {:.1} mm too close to the shoulder",
+                -distance * 1e3
+            ),
+            IkError::OrientationInfeasible { angle, limit } => write!(
+                f,
+                "orientation infeasible for a 5-DOF arm: the approach axis is {angle:.4} rad out of the \
+                 plane through the base axis and the wrist centre (limit {limit:.1e} rad; theta must equal atan2(y, x))"
+            ),
+            IkError::OutsideLimits(v) => write!(f, "no branch within the joint limits: {v}"),
+        }
+    }
+}
+
+/// Tolerances of the solver.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct IkConfig<T: Real> {
+    /// Largest angle (rad) by which the approach axis may leave the arm's plane.
+    pub orientation_tolerance: T,
+    /// Largest |R^T R - I| entry accepted as a rotation.
+    pub rotation_tolerance: T,
+    /// Distance (m) by which the wrist centre may pass the boundary of the reachable
+    /// annulus and still be solved (on the boundary: the elbow singularity), for rounding.
+    pub reach_tolerance: T,
+}
+
+impl<T: Real> Default for IkConfig<T> {
+    fn default() -> Self {
+        IkConfig {
+            orientation_tolerance: from_f64(1e-3),
+            rotation_tolerance: from_f64(1e-3),
+            reach_tolerance: from_f64(5e-5),
+        }
+    }
+}
+
+/// Every solution branch of a pose (up to four: elbow up/down, base front/back).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Solutions<T: Real> {
+    /// The branches, front before back, elbow up before down.
+    pub branches: Vec<Branch<T>, 4>,
+}
+
+impl<T: Real> Solutions<T> {
+    /// The branch within the limits nearest (max-norm) to `reference`, or the typed error
+    /// naming the first violation of the branch that comes closest.
+    pub fn nearest_within_limits(&self, reference: &Joints<T>) -> Result<&Branch<T>, IkError> {
+        let mut best: Option<(&Branch<T>, T)> = None;
+        for b in self.branches.iter().filter(|b| b.within_limits()) {
+            let d = (b.q - reference).amax();
+            if best.is_none_or(|(_, bd)| d < bd) {
+                best = Some((b, d));
+            }
+        }
+        if let Some((b, _)) = best {
+            return Ok(b);
+        }
+        let worst = self
+            .branches
+            .iter()
+            .filter_map(|b| b.violation)
+            .min_by(|x, y| {
+                (x.value - x.limit)
+                    .abs()
+                    .partial_cmp(&(y.value - y.limit).abs())
+                    .unwrap_or(core::cmp::Ordering::Equal)
+            });
+        Err(IkError::OutsideLimits(worst.unwrap_or(LimitViolation {
+            joint: 0,
+            value: f64::NAN,
+            limit: f64::NAN,
+        })))
+    }
+}
+
+fn violation<T: Real>(robot: &Robot<T>, q: &Joints<T>) -> Option<LimitViolation> {
+    robot
+        .first_limit_violation(q, T::zero())
+        .map(|(joint, value, limit)| LimitViolation {
+            joint,
+            value: to_f64(value),
+            limit: to_f64(limit),
+        })
+}
+
+/// Solves the position IK of `pose` (tool frame in frame 0).
+pub fn solve<T: Real>(
+    robot: &Robot<T>,
+    pose: &Pose<T>,
+    config: &IkConfig<T>,
+) -> Result<Solutions<T>, IkError> {
+    for (index, &x) in pose.rotation.iter().enumerate() {
+        if !is_finite(x) {
+            return Err(IkError::NotFinite {
+                field: "rotation",
+                index,
+            });
+        }
+    }
+    for (index, &x) in pose.translation.iter().enumerate() {
+        if !is_finite(x) {
+            return Err(IkError::NotFinite {
+                field: "translation",
+                index,
+            });
+        }
+    }
+    let r = &pose.rotation;
+    let deviation = (r.transpose() * r - nalgebra::Matrix3::identity()).amax();
+    if deviation > config.rotation_tolerance {
+        return Err(IkError::NotARotation {
+            deviation: to_f64(deviation),
+            limit: to_f64(config.rotation_tolerance),
+        });
+    }
+    let (a2, a3) = (robot.a2, robot.a3);
+    let outer = a2 + a3;
+    let inner = (a3 - a2).abs();
+    // Far targets are refused before any square is formed (fixed-point range).
+    let far = outer + robot.d5 + robot.d1 + from_f64(1.0);
+    let o = pose.translation;
+    if o.amax() > far {
+        return Err(IkError::Unreachable {
+            distance: to_f64(o.amax() - outer),
+        });
+    }
+    let a = pose.approach();
+    let w = o - a * robot.d5;
+    let h = w[2] - robot.d1;
+    // The arm's plane contains the base axis, the wrist centre and the approach axis. Its
+    // direction comes from both horizontal parts, added with a common sign (the approach
+    // may point back towards the base) and the approach scaled by a3, so that q1 stays well
+    // conditioned when the wrist centre nears the base axis. With both vertical (wrist over
+    // the base) any q1 works: 0 is chosen.
+    let (ah_x, ah_y) = (a[0] * robot.a3, a[1] * robot.a3);
+    let sgn = if w[0] * ah_x + w[1] * ah_y < T::zero() {
+        -T::one()
+    } else {
+        T::one()
+    };
+    let (vx, vy) = (w[0] + sgn * ah_x, w[1] + sgn * ah_y);
+    let on_axis: T = from_f64(1e-6);
+    let q1_front = if hypot(vx, vy) > on_axis {
+        atan2(vy, vx)
+    } else {
+        T::zero()
+    };
+    let (s1, c1) = q1_front.sin_cos();
+    let n = Vector3::new(-s1, c1, T::zero());
+    // How far from feasible: the approach axis' angle out of the plane, or the wrist
+    // centre's distance from it over a3, whichever is larger.
+    let angle_a = a.dot(&n).abs().clamp(T::zero(), T::one()).asin();
+    let angle_w = w.dot(&n).abs() / robot.a3;
+    let angle = if angle_a > angle_w { angle_a } else { angle_w };
+    if angle > config.orientation_tolerance {
+        return Err(IkError::OrientationInfeasible {
+            angle: to_f64(angle),
+            limit: to_f64(config.orientation_tolerance),
+        });
+    }
+    let radial = w[0] * c1 + w[1] * s1;
+    let d2 = radial * radial + h * h;
+    let dist = sqrt(d2);
+    if dist > outer + config.reach_tolerance {
+        return Err(IkError::Unreachable {
+            distance: to_f64(dist - outer),
+        });
+    }
+    if dist + config.reach_tolerance < inner {
+        return Err(IkError::Unreachable {
+            distance: to_f64(dist - inner),
+        });
+    }
+    let s3 = ((a2 * a2 + a3 * a3 - d2) / (from_f64::<T>(2.0) * a2 * a3)).clamp(-T::one(), T::one());
+    let c3_abs = sqrt(T::one() - s3 * s3);
+    let mut branches: Vec<Branch<T>, 4> = Vec::new();
+    for base in [Base::Front, Base::Back] {
+        let (q1, sign) = match base {
+            Base::Front => (q1_front, T::one()),
+            Base::Back => (wrap_angle(q1_front + T::pi()), -T::one()),
+        };
+        // In the flipped base the arm's radial axis points the other way.
+        let rad = radial * sign;
+        let ar = (a[0] * c1 + a[1] * s1) * sign;
+        let q234 = atan2(-a[2], ar);
+        let (s234, c234) = q234.sin_cos();
+        let (sq1, cq1) = q1.sin_cos();
+        let basis = euler_rotation(sq1, cq1, -s234, c234, T::zero(), T::one());
+        let m = basis.transpose() * r;
+        let q5 = atan2(m[(1, 0)], m[(0, 0)]);
+        for elbow in [Elbow::Up, Elbow::Down] {
+            let c3 = match elbow {
+                Elbow::Up => c3_abs,
+                Elbow::Down => -c3_abs,
+            };
+            let q3 = atan2(s3, c3);
+            let q2 = atan2(rad, h) - atan2(a3 * c3, a2 - a3 * s3);
+            let q4 = q234 - q2 - q3;
+            let q = Joints::from_fn(|i, _| match i {
+                0 => q1,
+                1 => wrap_angle(q2),
+                2 => q3,
+                3 => wrap_angle(q4),
+                _ => wrap_angle(q5),
+            });
+            let violation = violation(robot, &q);
+            // Capacity 4 is exactly the number of branches.
+            let _ = branches.push(Branch {
+                q,
+                elbow,
+                base,
+                violation,
+            });
+            if c3_abs.is_zero() {
+                // Elbow straight: up and down coincide.
+                break;
+            }
+        }
+    }
+    debug_assert!(branches.len() <= 4 && JOINTS == 5);
+    Ok(Solutions { branches })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::fk::tool_pose;
+
+    fn lcg(seed: &mut u64) -> f64 {
+        *seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (*seed >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    #[test]
+    fn ik_of_fk_recovers_q_on_one_branch_and_every_branch_reproduces_the_pose() {
+        let r = Robot::<f64>::lynx();
+        let mut seed = 11u64;
+        let cfg = IkConfig::default();
+        for _ in 0..2000 {
+            let q = Joints::from_fn(|i, _| r.lower[i] + (r.upper[i] - r.lower[i]) * lcg(&mut seed));
+            let pose = tool_pose(&r, &q);
+            let sol = solve(&r, &pose, &cfg).unwrap();
+            let found = sol.branches.iter().any(|b| (b.q - q).amax() < 1e-9);
+            assert!(found, "q = {q:?} not among {:?}", sol.branches);
+            for b in sol.branches.iter() {
+                let p = tool_pose(&r, &b.q);
+                assert!((p.translation - pose.translation).amax() < 1e-9);
+                assert!(
+                    (p.rotation - pose.rotation).amax() < 1e-9,
+                    "{:?} {:?}",
+                    b.base,
+                    b.elbow
+                );
+                assert_eq!(b.within_limits(), r.within_limits(&b.q));
+            }
+            let best = sol.nearest_within_limits(&q).unwrap();
+            assert!((best.q - q).amax() < 1e-9);
+        }
+    }
+
+    #[test]
+    fn unreachable_pose_reports_how_far() {
+        let r = Robot::<f64>::lynx();
+        let mut pose = tool_pose(&r, &Joints::zeros());
+        // Straight up at q = 0 the wrist centre is at (a3, 0, d1 + a2): push it out by 50 mm.
+        let dir = Vector3::new(r.a3, 0.0, r.a2).normalize();
+        let extra = (r.a2 + r.a3) - (r.a3.hypot(r.a2)) + 0.05;
+        pose.translation += dir * extra;
+        match solve(&r, &pose, &IkConfig::default()) {
+            Err(IkError::Unreachable { distance }) => {
+                assert!((distance - 0.05).abs() < 1e-9, "{distance}")
+            }
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn orientation_out_of_the_arms_plane_is_infeasible_with_its_angle() {
+        let r = Robot::<f64>::lynx();
+        let q = Joints::from_row_slice(&[0.4, 0.3, 0.2, 0.1, 0.0]);
+        let mut pose = tool_pose(&r, &q);
+        // Yaw the tool by 0.1 rad about the vertical through the tool point.
+        let yaw = nalgebra::Rotation3::from_axis_angle(&Vector3::z_axis(), 0.1);
+        pose.rotation = yaw.matrix() * pose.rotation;
+        match solve(&r, &pose, &IkConfig::default()) {
+            Err(IkError::OrientationInfeasible { angle, .. }) => {
+                assert!(angle > 0.05 && angle < 0.11, "{angle}")
+            }
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn limits_are_reported_per_branch_and_when_none_fits() {
+        let r = Robot::<f64>::lynx();
+        // q2 beyond its upper limit 1.4 but reachable geometrically.
+        let q = Joints::from_row_slice(&[0.0, 1.5, 0.3, 0.0, 0.0]);
+        let sol = solve(&r, &tool_pose(&r, &q), &IkConfig::default()).unwrap();
+        let b = sol
+            .branches
+            .iter()
+            .find(|b| (b.q - q).amax() < 1e-9)
+            .unwrap();
+        let v = b.violation.unwrap();
+        assert_eq!(v.joint, 1);
+        assert!((v.limit - 1.4).abs() < 1e-6 && (v.value - 1.5).abs() < 1e-9);
+        if let Err(e) = sol.nearest_within_limits(&q) {
+            assert!(matches!(e, IkError::OutsideLimits(_)));
+            assert!(std::format!("{e}").contains("limit"));
+        }
+    }
+
+    #[test]
+    fn non_finite_and_non_rotation_poses_are_refused() {
+        let r = Robot::<f64>::lynx();
+        let mut pose = tool_pose(&r, &Joints::zeros());
+        pose.translation[1] = f64::NAN;
+        assert_eq!(
+            solve(&r, &pose, &IkConfig::default()),
+            Err(IkError::NotFinite {
+                field: "translation",
+                index: 1
+            })
+        );
+        let mut pose = tool_pose(&r, &Joints::zeros());
+        pose.rotation *= 1.1;
+        assert!(matches!(
+            solve(&r, &pose, &IkConfig::default()),
+            Err(IkError::NotARotation { .. })
+        ));
+        let mut pose = tool_pose(&r, &Joints::zeros());
+        pose.translation[0] = 1e30;
+        assert!(matches!(
+            solve(&r, &pose, &IkConfig::default()),
+            Err(IkError::Unreachable { .. })
+        ));
+    }
+}

@@ -1,0 +1,135 @@
+//! The generic kinematics in f32 and fixed point against f64, over the whole joint range.
+//!
+//! The bounds asserted here are the ones documented in the README ("Scalars"). Run in debug
+//! (the `fixed` crate checks every operation for overflow there) and in release.
+
+use lynx_firmware::fk::{joint_origins, tool_pose};
+use lynx_firmware::ik::{IkConfig, solve as ik_solve};
+use lynx_firmware::jacobian::{Twist, jacobian};
+use lynx_firmware::robot::{Joints, Robot};
+use lynx_firmware::scalar::{Fixed, Real, from_f64, to_f64};
+use lynx_firmware::singularity::{Tolerances, analyse};
+use lynx_firmware::twist::{Quality, SolverConfig, Workspace, forward, solve};
+
+fn lcg(seed: &mut u64) -> f64 {
+    *seed = seed
+        .wrapping_mul(6364136223846793005)
+        .wrapping_add(1442695040888963407);
+    (*seed >> 11) as f64 / (1u64 << 53) as f64
+}
+
+fn cast<T: Real>(q: &Joints<f64>) -> Joints<T> {
+    Joints::from_fn(|i, _| from_f64(q[i]))
+}
+
+/// Max errors against f64 over `n` random in-limit configurations.
+#[derive(Default, Debug)]
+struct Errors {
+    fk_position: f64,
+    fk_rotation: f64,
+    jacobian: f64,
+    ik_joint: f64,
+    ik_position: f64,
+    ivk_relative: f64,
+}
+
+fn measure<T: Real>(n: usize) -> Errors {
+    let r64 = Robot::<f64>::lynx();
+    let rt = Robot::<T>::lynx();
+    let mut e = Errors::default();
+    let mut seed = 2024u64;
+    let ik_cfg = IkConfig::<T> {
+        orientation_tolerance: from_f64(5e-3),
+        rotation_tolerance: from_f64(5e-3),
+        // On the folded elbow (q3 = pi/2, wrist 41 mm from the shoulder) the square of the
+        // distance keeps only ~1% in I16F16: allow 0.5 mm at the annulus boundaries.
+        reach_tolerance: from_f64(5e-4),
+    };
+    let mut ws = Workspace::<T>::new();
+    for _ in 0..n {
+        // Keep 0.05 rad from the joint limits so that both scalars agree on the branch.
+        let q = Joints::from_fn(|i, _| {
+            r64.lower[i] + 0.05 + (r64.upper[i] - r64.lower[i] - 0.1) * lcg(&mut seed)
+        });
+        let qt = cast::<T>(&q);
+        let p = tool_pose(&r64, &q);
+        let pt = tool_pose(&rt, &qt);
+        for i in 0..3 {
+            e.fk_position = e
+                .fk_position
+                .max((p.translation[i] - to_f64(pt.translation[i])).abs());
+            for j in 0..3 {
+                e.fk_rotation = e
+                    .fk_rotation
+                    .max((p.rotation[(i, j)] - to_f64(pt.rotation[(i, j)])).abs());
+            }
+        }
+        let o = joint_origins(&rt, &qt);
+        assert!((to_f64(o.tool[2]) - p.translation[2]).abs() < 1e-3);
+        let j = jacobian(&r64, &q);
+        let jt = jacobian(&rt, &qt);
+        for (a, b) in j.iter().zip(jt.iter()) {
+            e.jacobian = e.jacobian.max((a - to_f64(*b)).abs());
+        }
+        // IK of the f64 pose, solved in T.
+        let pose_t = lynx_firmware::fk::Pose {
+            rotation: p.rotation.map(from_f64::<T>),
+            translation: p.translation.map(from_f64::<T>),
+        };
+        let sol = ik_solve(&rt, &pose_t, &ik_cfg).expect("in-limit pose must solve");
+        let best = sol
+            .branches
+            .iter()
+            .map(|b| (b.q.map(to_f64) - q).amax())
+            .fold(f64::INFINITY, f64::min);
+        e.ik_joint = e.ik_joint.max(best);
+        let b = sol.branches.iter().min_by(|x, y| {
+            (x.q.map(to_f64) - q)
+                .amax()
+                .partial_cmp(&(y.q.map(to_f64) - q).amax())
+                .unwrap()
+        });
+        let qb = b.unwrap().q.map(to_f64);
+        e.ik_position = e
+            .ik_position
+            .max((tool_pose(&r64, &qb).translation - p.translation).amax());
+        // Inverse velocity kinematics of a feasible twist of seed magnitude (0.25 m/s).
+        let qd = Joints::from_fn(|_, _| (lcg(&mut seed) - 0.5) * 2.0);
+        let xi = forward(&j, &qd);
+        let xi = xi * (0.25 / xi.fixed_rows::<3>(0).norm().max(1e-9));
+        let s64 = solve(&j, &xi, &SolverConfig::damped(), &mut Workspace::new()).unwrap();
+        let xit: Twist<T> = xi.map(from_f64);
+        let st = solve(&jt, &xit, &SolverConfig::damped(), &mut ws).unwrap();
+        if s64.quality == Quality::Exact && s64.sigma_min > 0.03 {
+            let err = (st.qdot.map(to_f64) - s64.qdot).amax() / s64.qdot.amax().max(1e-9);
+            e.ivk_relative = e.ivk_relative.max(err);
+        }
+        // Singularity analysis runs without overflow and agrees on the rank here.
+        let a = analyse(&rt, &qt, &Tolerances::default());
+        assert!(a.rank >= 4);
+    }
+    e
+}
+
+#[test]
+fn f32_agrees_with_f64_within_the_documented_bounds() {
+    let e = measure::<f32>(3000);
+    println!("f32: {e:?}");
+    assert!(e.fk_position < 1e-6, "{e:?}");
+    assert!(e.fk_rotation < 1e-6, "{e:?}");
+    assert!(e.jacobian < 1e-6, "{e:?}");
+    assert!(e.ik_position < 1e-5, "{e:?}");
+    assert!(e.ivk_relative < 1e-3, "{e:?}");
+}
+
+#[test]
+fn fixed_i16f16_agrees_with_f64_within_the_documented_bounds_without_overflow() {
+    let e = measure::<Fixed>(2000);
+    println!("I16F16: {e:?}");
+    // Sub-millimetre IK: the documented bounds.
+    assert!(e.fk_position < 2e-4, "{e:?}");
+    assert!(e.fk_rotation < 1e-3, "{e:?}");
+    assert!(e.jacobian < 1e-3, "{e:?}");
+    assert!(e.ik_position < 5e-4, "{e:?}");
+    assert!(e.ivk_relative < 0.1, "{e:?}");
+}

@@ -23,10 +23,12 @@
 extern crate std;
 
 pub mod fk;
+pub mod ik;
 pub mod jacobian;
 pub mod link;
 pub mod motion;
 pub mod robot;
 pub mod scalar;
 pub mod servo;
+pub mod singularity;
 pub mod twist;

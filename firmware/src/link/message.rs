@@ -31,6 +31,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::motion::MotionSpec;
 use crate::robot::{JOINTS, RobotDescription};
+use crate::servo::{Calibration, CalibrationError};
 
 /// Version of this protocol. The firmware refuses a [`Request::Hello`] of another version
 /// ([`NackReason::ProtocolMismatch`]); bump it with any change of the wire format.
@@ -120,6 +121,9 @@ pub enum Request {
     Configure(Configuration),
     /// Asks for a report; answered by the reply of that kind.
     Query(QueryKind),
+    /// Replaces the firmware's belief of the SSC-32 calibration (pulse per angle of each
+    /// channel). Idle only.
+    SetCalibration(Calibration),
 }
 
 /// A [`Request`] without its data: for naming requests in replies and faults.
@@ -149,6 +153,8 @@ pub enum RequestKind {
     Configure,
     /// [`Request::Query`].
     Query,
+    /// [`Request::SetCalibration`].
+    SetCalibration,
 }
 
 impl Request {
@@ -167,6 +173,7 @@ impl Request {
             Request::Tick { .. } => RequestKind::Tick,
             Request::Configure(_) => RequestKind::Configure,
             Request::Query(_) => RequestKind::Query,
+            Request::SetCalibration(_) => RequestKind::SetCalibration,
         }
     }
 }
@@ -186,6 +193,7 @@ impl fmt::Display for RequestKind {
             RequestKind::Tick => "Tick",
             RequestKind::Configure => "Configure",
             RequestKind::Query => "Query",
+            RequestKind::SetCalibration => "SetCalibration",
         })
     }
 }
@@ -446,9 +454,14 @@ pub enum Field {
     FloorZ,
     BoxMin,
     BoxMax,
-    // Calibration.
-    PulseOffset,
-    DegreesPerUs,
+    // Calibration (the index is the SSC-32 channel).
+    Channel,
+    Direction,
+    ZeroUs,
+    DegPerUs,
+    MmPerUs,
+    MinUs,
+    MaxUs,
     // Ticks and the running loop.
     TickTime,
     Feedback,
@@ -488,8 +501,13 @@ impl Field {
             Field::FloorZ => "floor_z",
             Field::BoxMin => "box.min",
             Field::BoxMax => "box.max",
-            Field::PulseOffset => "pulse_offset",
-            Field::DegreesPerUs => "degrees_per_us",
+            Field::Channel => "channel",
+            Field::Direction => "direction",
+            Field::ZeroUs => "zero_us",
+            Field::DegPerUs => "deg_per_us",
+            Field::MmPerUs => "mm_per_us",
+            Field::MinUs => "min_us",
+            Field::MaxUs => "max_us",
             Field::TickTime => "time_us",
             Field::Feedback => "feedback",
             Field::QCommand => "q_cmd",
@@ -518,6 +536,10 @@ pub enum Rule {
     Below,
     /// Must be finite (the limit is unused).
     Finite,
+    /// Must differ from every other element's (the limit is unused).
+    Unique,
+    /// Must be +1 or -1 (the limit is unused).
+    Sign,
 }
 
 /// A field whose value is out of its range: names the field, the value and the limit.
@@ -548,6 +570,8 @@ impl fmt::Display for InvalidField {
             Rule::Above => write!(f, ", must be above {}", self.limit),
             Rule::Below => write!(f, ", must be below {}", self.limit),
             Rule::Finite => f.write_str(", must be finite"),
+            Rule::Unique => f.write_str(", already used"),
+            Rule::Sign => f.write_str(", must be +1 or -1"),
         }
     }
 }
@@ -567,6 +591,8 @@ pub fn check(
             Rule::Above => value > limit,
             Rule::Below => value < limit,
             Rule::Finite => true,
+            Rule::Unique => false,
+            Rule::Sign => value == 1.0 || value == -1.0,
         };
     if ok {
         Ok(())
@@ -578,6 +604,108 @@ pub fn check(
             rule,
             limit,
         })
+    }
+}
+
+impl From<CalibrationError> for InvalidField {
+    /// The wire form of a refused calibration: the index is the SSC-32 channel; a ratio
+    /// is reported by its magnitude, the quantity its range bounds.
+    fn from(e: CalibrationError) -> Self {
+        let field_named = |name: &str| match name {
+            "channel" => Field::Channel,
+            "direction" => Field::Direction,
+            "deg_per_us" => Field::DegPerUs,
+            "mm_per_us" => Field::MmPerUs,
+            "min_us" => Field::MinUs,
+            "max_us" => Field::MaxUs,
+            // The one other field crate::servo names.
+            _ => Field::ZeroUs,
+        };
+        let range = |field, channel, value: f32, min: f32, max: f32| InvalidField {
+            field,
+            index: Some(channel),
+            value,
+            rule: if value < min {
+                Rule::AtLeast
+            } else {
+                Rule::AtMost
+            },
+            limit: if value < min { min } else { max },
+        };
+        match e {
+            CalibrationError::ChannelOutOfRange { value, limit, .. } => InvalidField {
+                field: Field::Channel,
+                index: None,
+                value: f32::from(value),
+                rule: Rule::AtMost,
+                limit: f32::from(limit),
+            },
+            CalibrationError::DuplicateChannel { channel, .. } => InvalidField {
+                field: Field::Channel,
+                index: Some(channel),
+                value: f32::from(channel),
+                rule: Rule::Unique,
+                limit: 0.0,
+            },
+            CalibrationError::NotFinite { channel, field, .. } => InvalidField {
+                field: field_named(field),
+                index: Some(channel),
+                value: f32::NAN,
+                rule: Rule::Finite,
+                limit: 0.0,
+            },
+            CalibrationError::RatioOutOfRange {
+                channel,
+                field,
+                value,
+                min,
+                max,
+                ..
+            } => range(field_named(field), channel, value.abs(), min, max),
+            CalibrationError::BadDirection { channel, value, .. } => InvalidField {
+                field: Field::Direction,
+                index: Some(channel),
+                value: f32::from(value),
+                rule: Rule::Sign,
+                limit: 0.0,
+            },
+            CalibrationError::PulseLimitOutOfRange {
+                channel,
+                field,
+                value,
+                min,
+                max,
+                ..
+            } => range(
+                field_named(field),
+                channel,
+                f32::from(value),
+                f32::from(min),
+                f32::from(max),
+            ),
+            CalibrationError::EmptyPulseRange {
+                channel, min, max, ..
+            } => InvalidField {
+                field: Field::MaxUs,
+                index: Some(channel),
+                value: f32::from(max),
+                rule: Rule::Above,
+                limit: f32::from(min),
+            },
+            CalibrationError::ZeroOutsideRange {
+                channel,
+                value,
+                min,
+                max,
+                ..
+            } => range(
+                Field::ZeroUs,
+                channel,
+                value,
+                f32::from(min),
+                f32::from(max),
+            ),
+        }
     }
 }
 
@@ -946,10 +1074,17 @@ pub(crate) mod wire {
     const LOAD_OPTIONS: usize = TRACKER + 3 * F32;
     const KEEP_OUT: usize = TAG + F32 + TAG + MAX_KEEP_OUT_BOXES * 2 * VEC3;
     const CONFIGURATION: usize = U32 + U16 + KEEP_OUT;
+    // crate::servo: channel u8, zero f32, ratio f32, direction i8 (one byte), two u16.
+    const JOINT_CHANNEL: usize = U8 + 2 * F32 + 1 + 2 * U16;
+    const GRIPPER_CHANNEL: usize = U8 + 2 * F32 + 2 * U16;
+    pub(crate) const CALIBRATION: usize = super::JOINTS * JOINT_CHANNEL + GRIPPER_CHANNEL;
     const REQUEST: usize = TAG
         + max(
             max(U16, MOTION + LOAD_OPTIONS),
-            max(U32 + U64 + TAG + JOINTS, max(CONFIGURATION, TAG)),
+            max(
+                U32 + U64 + TAG + JOINTS,
+                max(CONFIGURATION, max(TAG, CALIBRATION)),
+            ),
         );
     /// Largest encoded [`super::Envelope`].
     pub(crate) const ENVELOPE: usize = U16 + REQUEST;

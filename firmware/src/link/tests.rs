@@ -11,6 +11,7 @@ use crate::motion::{
     TimeScaling,
 };
 use crate::robot::RobotDescription;
+use crate::servo::{Calibration, Servos};
 
 fn motions() -> Vec<MotionSpec> {
     let orientation = Orientation {
@@ -197,6 +198,7 @@ fn requests() -> Vec<Request> {
         Request::Query(QueryKind::Status),
         Request::Query(QueryKind::Version),
         Request::Query(QueryKind::Counters),
+        Request::SetCalibration(Calibration::LEGEND),
     ]);
     all
 }
@@ -363,6 +365,7 @@ fn request_kind_names_every_variant() {
         RequestKind::Tick,
         RequestKind::Configure,
         RequestKind::Query,
+        RequestKind::SetCalibration,
     ] {
         assert!(kinds.contains(&kind), "{kind} has a sample");
     }
@@ -507,6 +510,16 @@ fn every_sample_fits_its_stated_bound() {
             .unwrap(),
         },
     }));
+    let mut widest = Calibration::LEGEND;
+    for j in widest.joints.iter_mut() {
+        j.min_us = u16::MAX;
+        j.max_us = u16::MAX;
+    }
+    widest.gripper.min_us = u16::MAX;
+    widest.gripper.max_us = u16::MAX;
+    let calibration = Request::SetCalibration(widest);
+    assert_eq!(payload_len(&calibration), 1 + message::wire::CALIBRATION);
+    worst_requests.push(calibration);
     for request in worst_requests {
         let envelope = Envelope {
             id: u16::MAX,
@@ -836,4 +849,63 @@ fn firmware_version_is_the_package_version() {
         FIRMWARE_VERSION[0], FIRMWARE_VERSION[1], FIRMWARE_VERSION[2]
     );
     assert_eq!(text, env!("CARGO_PKG_VERSION"));
+}
+
+fn refused(cal: &Calibration) -> InvalidField {
+    InvalidField::from(Servos::new(cal).unwrap_err())
+}
+
+#[test]
+fn calibration_errors_map_to_wire_fields() {
+    let mut cal = Calibration::LEGEND;
+    cal.joints[2].deg_per_us = 2.0;
+    let e = refused(&cal);
+    assert_eq!(
+        (e.field, e.index, e.value, e.rule),
+        (Field::DegPerUs, Some(2), 2.0, Rule::AtMost)
+    );
+    assert_eq!(e.limit, crate::servo::DEG_PER_US_MAX);
+
+    let mut cal = Calibration::LEGEND;
+    cal.joints[1].direction = 0;
+    assert_eq!(
+        refused(&cal).to_string(),
+        "direction[1] = 0, must be +1 or -1"
+    );
+
+    let mut cal = Calibration::LEGEND;
+    cal.joints[3].min_us = 400;
+    assert_eq!(
+        refused(&cal).to_string(),
+        "min_us[3] = 400, must be at least 500"
+    );
+
+    let mut cal = Calibration::LEGEND;
+    cal.joints[0].zero_us = 3000.0;
+    assert_eq!(
+        refused(&cal).to_string(),
+        "zero_us[0] = 3000, must be at most 2167"
+    );
+
+    let mut cal = Calibration::LEGEND;
+    cal.gripper.channel = 0;
+    let e = refused(&cal);
+    assert_eq!((e.field, e.rule), (Field::Channel, Rule::Unique));
+    assert_eq!(e.index, Some(0));
+
+    let mut cal = Calibration::LEGEND;
+    cal.gripper.min_us = 2436;
+    let e = refused(&cal);
+    assert_eq!(
+        (e.field, e.index, e.value, e.rule, e.limit),
+        (Field::MaxUs, Some(5), 2436.0, Rule::Above, 2436.0)
+    );
+
+    let mut cal = Calibration::LEGEND;
+    cal.joints[4].zero_us = f32::INFINITY;
+    let e = refused(&cal);
+    assert_eq!(
+        (e.field, e.index, e.rule),
+        (Field::ZeroUs, Some(4), Rule::Finite)
+    );
 }

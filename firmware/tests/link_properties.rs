@@ -2,8 +2,8 @@
 //! panics, accounts for every frame it drops, and finds the valid frames among garbage.
 
 use lynx_firmware::link::{
-    Counters, Decoder, Envelope, FrameError, KeepOut, MAX_FRAME_LEN, QueryKind, Reply, Request,
-    encode,
+    Counters, Decoder, Envelope, Fault, FrameError, KeepOut, MAX_FRAME_LEN, MAX_REPLY_FRAME_LEN,
+    MAX_REQUEST_FRAME_LEN, QueryKind, Reply, Request, State, Status, encode,
 };
 use proptest::prelude::*;
 
@@ -71,14 +71,20 @@ proptest! {
         garbage in proptest::collection::vec(any::<u8>(), 0..2000),
         chunks in proptest::collection::vec(1usize..64, 1..8),
     ) {
-        let mut decoder = Decoder::<MAX_FRAME_LEN>::new();
-        let mut results = push_chunked(&mut decoder, &garbage, &chunks);
-        decoder.push(&[0], |r| results.push(r));
-        prop_assert!(errors_counted(&results, &decoder.counters()));
+        let delimiters = garbage.iter().filter(|b| **b == 0).count() + 1;
+        let mut large = Decoder::<MAX_FRAME_LEN>::new();
+        let mut results = push_chunked(&mut large, &garbage, &chunks);
+        large.push(&[0], |r| results.push(r));
+        prop_assert!(errors_counted(&results, &large.counters()));
         // The random bytes (with one delimiter more) give at most one frame per delimiter
         // plus one oversize report per capacity's worth of bytes.
-        let delimiters = garbage.iter().filter(|b| **b == 0).count() + 1;
         prop_assert!(results.len() <= delimiters + garbage.len() / MAX_FRAME_LEN);
+        // A small decoder sees mostly oversize frames.
+        let mut small = Decoder::<8>::new();
+        let mut results = push_chunked(&mut small, &garbage, &chunks);
+        small.push(&[0], |r| results.push(r));
+        prop_assert!(errors_counted(&results, &small.counters()));
+        prop_assert!(results.len() <= delimiters + garbage.len() / 8);
     }
 
     #[test]
@@ -179,6 +185,68 @@ proptest! {
         let mut buf = vec![0xAA; whole.len() + spare];
         prop_assert_eq!(encode(&e, &mut buf), Ok(whole.len()));
         prop_assert_eq!(&buf[..whole.len()], &whole[..]);
+    }
+
+    #[test]
+    fn arbitrary_ticks_round_trip_bit_for_bit(
+        id in any::<u16>(),
+        seq in any::<u32>(),
+        time_us in any::<u64>(),
+        feedback in proptest::option::of(proptest::array::uniform5(any::<f32>())),
+    ) {
+        let e = Envelope { id, request: Request::Tick { seq, time_us, feedback } };
+        let sent = frame(&e);
+        prop_assert!(!sent.is_empty() && sent.len() <= MAX_REQUEST_FRAME_LEN);
+        let mut decoder = Decoder::<MAX_FRAME_LEN>::new();
+        let results = push_chunked(&mut decoder, &sent, &[usize::MAX]);
+        prop_assert_eq!(results.len(), 1);
+        // Re-encoding compares NaN payloads bit for bit, where == would not.
+        let back = results[0].clone().map(|m| frame(&m));
+        prop_assert_eq!(back, Ok(sent));
+    }
+
+    #[test]
+    fn arbitrary_status_round_trips_within_the_reply_bound(
+        seq in any::<u32>(),
+        floats in proptest::array::uniform16(any::<f32>()),
+        counts in proptest::array::uniform7(any::<u32>()),
+        fault in proptest::option::of((any::<u8>(), any::<f32>(), any::<f32>())),
+    ) {
+        let [t, gripper, slowdown, conditioning, q @ ..] = floats;
+        let q_cmd = [q[0], q[1], q[2], q[3], q[4]];
+        let qdot_cmd = [q[5], q[6], q[7], q[8], q[9]];
+        let reply = Reply::Status(Status {
+            seq,
+            state: State::Running,
+            t,
+            q_cmd,
+            qdot_cmd,
+            gripper,
+            slowdown,
+            conditioning,
+            last_fault: fault.map(|(joint, error, limit)| Fault::Tracking { joint, error, limit }),
+            preflight: None,
+            counters: Counters {
+                frames_ok: counts[0],
+                oversize: counts[1],
+                cobs: counts[2],
+                too_short: counts[3],
+                crc: counts[4],
+                decode: counts[5],
+            },
+            tick_cost: counts[6],
+        });
+        let mut buf = [0u8; MAX_FRAME_LEN];
+        let n = encode(&reply, &mut buf).unwrap_or(0);
+        prop_assert!(n > 0 && n <= MAX_REPLY_FRAME_LEN);
+        let mut decoder = Decoder::<MAX_FRAME_LEN>::new();
+        let mut back = Vec::new();
+        decoder.push(&buf[..n], |r: Result<Reply, FrameError>| back.push(r));
+        prop_assert_eq!(back.len(), 1);
+        let mut again = [0u8; MAX_FRAME_LEN];
+        let m = back[0].clone().map(|r| encode(&r, &mut again).unwrap_or(0));
+        prop_assert_eq!(m, Ok(n));
+        prop_assert_eq!(&again[..n], &buf[..n]);
     }
 
     #[test]

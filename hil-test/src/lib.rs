@@ -1,1 +1,3 @@
 //! `lynx-hil`: the firmware and the plant in lockstep, joined only through bytes.
+
+pub mod board;

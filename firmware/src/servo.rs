@@ -624,10 +624,10 @@ impl JointServo {
                 quantity: "angle",
             });
         }
+        // An infinite angle gives an infinite `us`, which clamps; zero_us and the ratio are
+        // finite and non-zero, so only a NaN angle could make a NaN pulse.
         let us = self.cal.zero_us + a * DEG_PER_RAD * self.us_per_deg;
-        // An infinite angle gives an infinite `us` (never NaN: zero_us is finite), which clamps.
-        let us = if us.is_nan() { self.cal.zero_us } else { us };
-        Ok(self.pulse(clamp_round(us, self.cal.min_us, self.cal.max_us)))
+        self.clamped(us, "angle")
     }
 
     /// The angle (rad) this channel's servo takes at pulse `us` (any value: the inverse map,
@@ -676,6 +676,16 @@ impl JointServo {
             us,
         }
     }
+
+    fn clamped(&self, us: f32, quantity: &'static str) -> Result<Pulse, ConvertError> {
+        if us.is_nan() {
+            return Err(ConvertError::NotANumber {
+                channel: self.channel.0,
+                quantity,
+            });
+        }
+        Ok(self.pulse(clamp_round(us, self.cal.min_us, self.cal.max_us)))
+    }
 }
 
 /// A validated gripper servo channel: converts openings (m) to the wire.
@@ -723,8 +733,7 @@ impl GripperServo {
             });
         }
         let us = self.cal.zero_us + m * MM_PER_M / self.cal.mm_per_us;
-        let us = if us.is_nan() { self.cal.zero_us } else { us };
-        Ok(self.pulse(clamp_round(us, self.cal.min_us, self.cal.max_us)))
+        self.clamped(us, "opening")
     }
 
     /// The opening (m) at pulse `us` (not clamped).
@@ -761,6 +770,16 @@ impl GripperServo {
             channel: self.channel,
             us,
         }
+    }
+
+    fn clamped(&self, us: f32, quantity: &'static str) -> Result<Pulse, ConvertError> {
+        if us.is_nan() {
+            return Err(ConvertError::NotANumber {
+                channel: self.channel.0,
+                quantity,
+            });
+        }
+        Ok(self.pulse(clamp_round(us, self.cal.min_us, self.cal.max_us)))
     }
 }
 
@@ -1192,6 +1211,14 @@ mod tests {
 
     fn ch(n: u8) -> Channel {
         Channel::new(n).unwrap()
+    }
+
+    #[test]
+    fn calibration_survives_postcard_round_trip() {
+        let mut buf = [0u8; 128];
+        let bytes = postcard::to_slice(&Calibration::LEGEND, &mut buf).unwrap();
+        let back: Calibration = postcard::from_bytes(bytes).unwrap();
+        assert_eq!(back, Calibration::LEGEND);
     }
 
     #[test]

@@ -11,6 +11,11 @@
 //! R  = R0 Rx(q1) Ry(-(q2 + q3 + q4)) Rz(q5),  R0 = [[0,0,1],[0,-1,0],[1,0,0]]
 //! ```
 
+#![allow(
+    clippy::indexing_slicing,
+    reason = "static nalgebra matrices indexed by constants or by loops over their own dimensions: cannot panic"
+)]
+
 use nalgebra::{Matrix3, Vector3};
 
 use crate::robot::{Joints, Robot};

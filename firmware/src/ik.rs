@@ -14,6 +14,11 @@
 //! equation 2). A pose whose approach axis leaves that plane is refused with the angle by
 //! which it misses ([`IkError::OrientationInfeasible`]), never silently projected.
 
+#![allow(
+    clippy::indexing_slicing,
+    reason = "static nalgebra matrices indexed by constants or by loops over their own dimensions: cannot panic"
+)]
+
 use core::fmt;
 
 use heapless::Vec;

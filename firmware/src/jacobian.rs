@@ -13,6 +13,11 @@
 //! J5 = (0, 0, 0 | c1 c234, s1 c234, -s234)  (joint 5 turns about the approach axis)
 //! ```
 
+#![allow(
+    clippy::indexing_slicing,
+    reason = "static nalgebra matrices indexed by constants or by loops over their own dimensions: cannot panic"
+)]
+
 use nalgebra::{SMatrix, SVector};
 
 use crate::fk::{Trig, height_above_shoulder, reach};

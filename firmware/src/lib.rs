@@ -22,13 +22,19 @@
 #[cfg(test)]
 extern crate std;
 
+/// The linear-algebra crate the firmware's types come from (use this one on the host, so the
+/// versions match).
+pub use nalgebra;
+
 pub mod fk;
 pub mod ik;
 pub mod jacobian;
 pub mod link;
 pub mod motion;
+pub mod orientation;
 pub mod robot;
 pub mod scalar;
 pub mod servo;
 pub mod singularity;
+pub mod trajectory;
 pub mod twist;

@@ -6,6 +6,11 @@
 //! stack). [`RobotDescription::LYNX`] holds the Lynx/AL5D figures of the MEAM 520 toolbox;
 //! another AL5D-class arm changes the data, not the code.
 
+#![allow(
+    clippy::indexing_slicing,
+    reason = "static nalgebra matrices indexed by constants or by loops over their own dimensions: cannot panic"
+)]
+
 use core::fmt;
 
 use nalgebra::SVector;

@@ -7,6 +7,11 @@
 //! overflows when `|y| >> |x|`), and its `sqrt` misbehaves on large inputs; [`atan2`] and
 //! [`sqrt`] below keep their arguments in the range where every scalar is accurate.
 
+#![allow(
+    clippy::neg_cmp_op_on_partial_ord,
+    reason = "`!(x > 0)` is true for NaN as well: the negation is the point"
+)]
+
 use nalgebra::RealField;
 
 /// A scalar the firmware can compute in: nalgebra's `RealField`, by value.
@@ -105,22 +110,20 @@ pub fn hypot<T: Real>(a: T, b: T) -> T {
     big * sqrt(T::one() + r * r)
 }
 
-/// Wraps an angle into (-pi, pi].
+/// Wraps an angle into (-pi, pi] in constant time (one floor, no loop), for any finite input.
 pub fn wrap_angle<T: Real>(a: T) -> T {
     let pi = T::pi();
     let two_pi = T::two_pi();
-    let mut a = a;
-    // A bounded number of steps: a wire value of 1e30 must not loop for ever.
-    let mut guard = 0;
-    while a > pi && guard < 64 {
-        a -= two_pi;
-        guard += 1;
+    let turns = ((a + pi) / two_pi).floor();
+    let w = a - turns * two_pi;
+    // Rounding can leave w at exactly -pi (or a hair below): the range is half-open.
+    if w <= -pi {
+        w + two_pi
+    } else if w > pi {
+        w - two_pi
+    } else {
+        w
     }
-    while a <= -pi && guard < 128 {
-        a += two_pi;
-        guard += 1;
-    }
-    a
 }
 
 /// True when the value is a usable number (not NaN, not infinite). Fixed point is always finite.
@@ -171,6 +174,12 @@ mod tests {
     fn wrap_angle_is_bounded_for_huge_input() {
         assert!((wrap_angle(3.0 * core::f64::consts::PI) - core::f64::consts::PI).abs() < 1e-12);
         let w = wrap_angle(1e30f64);
-        assert!(w.is_finite());
+        assert!(w.is_finite() && w.abs() <= core::f64::consts::PI);
+        for k in -40..40 {
+            let a = 0.3 + k as f64 * core::f64::consts::TAU;
+            assert!((wrap_angle(a) - 0.3).abs() < 1e-9, "{a}");
+        }
+        let f: Fixed = wrap_angle(from_f64(628.0));
+        assert!((to_f64(f) - (628.0f64 - 100.0 * core::f64::consts::TAU)).abs() < 2e-3);
     }
 }

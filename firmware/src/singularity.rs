@@ -14,6 +14,11 @@
 //! Singular values come from one-sided (Hestenes) Jacobi rotations on J itself, so they keep
 //! the precision of J (no squaring) and need only `sqrt` and division: safe in fixed point.
 
+#![allow(
+    clippy::indexing_slicing,
+    reason = "static nalgebra matrices indexed by constants or by loops over their own dimensions: cannot panic"
+)]
+
 use core::cmp::Ordering;
 
 use crate::fk::Trig;

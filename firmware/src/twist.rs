@@ -13,6 +13,15 @@
 //! warm-started from the previous call's eigenvector kept in a [`Workspace`] (the per-call
 //! data of a model/data split: nothing here allocates).
 
+#![allow(
+    clippy::neg_cmp_op_on_partial_ord,
+    reason = "`!(x > 0)` is true for NaN as well: the negation is the point"
+)]
+#![allow(
+    clippy::indexing_slicing,
+    reason = "static nalgebra matrices indexed by constants or by loops over their own dimensions: cannot panic"
+)]
+
 use core::fmt;
 
 use nalgebra::{Cholesky, Const, SMatrix, SVector};
@@ -184,8 +193,8 @@ impl<T: Real> Workspace<T> {
         // A start vector with unequal components: an all-equal one is exactly orthogonal to
         // the null vector at some symmetric configurations (the elbow singularity at q = 0).
         let v = [0.61, 0.47, 0.37, 0.29, 0.23, 0.17];
-        let n5 = v.iter().take(5).map(|x| x * x).sum::<f64>().sqrt();
-        let n6 = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+        let n5 = libm::sqrt(v.iter().take(5).map(|x| x * x).sum::<f64>());
+        let n6 = libm::sqrt(v.iter().map(|x| x * x).sum::<f64>());
         Workspace {
             joint_space: Joints::from_fn(|i, _| from_f64(v.get(i).copied().unwrap_or(0.0) / n5)),
             task_space: SVector::from_fn(|i, _| from_f64(v.get(i).copied().unwrap_or(0.0) / n6)),

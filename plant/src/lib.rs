@@ -1,1 +1,20 @@
 //! The Lynx arm in physics: a rapier3d multibody built from `assets/lynx.urdf`.
+//!
+//! [`Plant`] stands in for an AL5D on a bench: six hobby servos driven by pulse widths
+//! through their physical calibration, gravity, joint and speed limits, stall torques, a
+//! table, a pedestal and obstacles, with contacts and clearances as readouts. Its public
+//! API speaks plain `f64` arrays and serde structs, never rapier's math types.
+
+pub mod config;
+pub mod error;
+pub mod kinematics;
+mod plant;
+pub mod pose;
+pub mod servo;
+
+pub use config::{
+    CHANNELS, JOINTS, Obstacle, PhysicalCalibration, PlantConfig, ServoModel, Shape, Table,
+};
+pub use error::{PlantError, PulseError};
+pub use plant::{Clearance, Clearances, Contact, DT, Limits, LinkPose, Plant};
+pub use pose::Pose;

@@ -1,0 +1,69 @@
+//! Errors of building and driving the plant.
+
+use std::path::PathBuf;
+
+use thiserror::Error;
+
+/// Errors of [`crate::Plant::new`] and of reading the URDF.
+#[derive(Debug, Error)]
+pub enum PlantError {
+    /// The URDF could not be read or parsed.
+    #[error("cannot load URDF {path}: {source}")]
+    Urdf {
+        /// The file.
+        path: PathBuf,
+        /// What went wrong.
+        source: anyhow::Error,
+    },
+    /// A link the plant needs is not in the URDF.
+    #[error("URDF has no link `{link}` reachable from base_link")]
+    MissingLink {
+        /// The link's name.
+        link: String,
+    },
+    /// A joint the plant needs is not in the URDF (or was merged away).
+    #[error("URDF has no movable joint `{joint}`")]
+    MissingJoint {
+        /// The joint's name.
+        joint: String,
+    },
+    /// A joint of a type the plant does not model.
+    #[error(
+        "joint `{joint}` has a type the plant does not model (fixed, revolute, prismatic only)"
+    )]
+    UnsupportedJoint {
+        /// The joint's name.
+        joint: String,
+    },
+    /// A joint axis of zero length or not finite.
+    #[error("joint `{joint}` has a zero or non-finite axis")]
+    BadJointAxis {
+        /// The joint's name.
+        joint: String,
+    },
+    /// A configuration value out of its range.
+    #[error("config `{field}` = {value} is outside [{min}, {max}]")]
+    OutOfRange {
+        /// The field.
+        field: String,
+        /// Its value.
+        value: f64,
+        /// Lowest allowed.
+        min: f64,
+        /// Highest allowed.
+        max: f64,
+    },
+}
+
+/// Error of [`crate::Plant::set_pulses`].
+#[derive(Debug, Clone, Copy, PartialEq, Error)]
+pub enum PulseError {
+    /// A pulse width that is negative or not finite (0 means "no pulse").
+    #[error("pulse of channel {channel} = {value} us is not a finite width >= 0")]
+    Invalid {
+        /// The channel.
+        channel: usize,
+        /// The value given.
+        value: f64,
+    },
+}

@@ -1,3 +1,4 @@
 //! `lynx-hil`: the firmware and the plant in lockstep, joined only through bytes.
 
 pub mod board;
+pub mod kin;

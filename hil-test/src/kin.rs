@@ -30,25 +30,26 @@ use serde::Serialize;
 use serde_json::{Map, Value};
 use thiserror::Error;
 
-const KIN_AFTER_HELP: &str = "\
-Units: JSON is SI (m, rad, m/s, rad/s). Tables show mm and degrees where the column name \
-says so (x_mm, q1_deg); JSON never does. The robot is the firmware's description, whose \
-figures are f32: d1 + a2 prints as 0.22225000709295273 m, not 0.22225.
+const KIN_AFTER_HELP: &str = r#"Units: JSON is SI (m, rad, m/s, rad/s). Tables show mm and degrees where the
+column name says so (x_mm, q1_deg); JSON never does. The robot is the firmware's
+description, whose figures are f32: d1 + a2 prints as 0.22225000709295273 m.
 
-Batch mode (--batch FILE, '-' = stdin) reads one JSON object per line and prints one JSON \
-line (with --json) or one table block per input line, flushed per line. Blank lines are \
-skipped. Fields that other kin commands print (for example \"pose\" and \"joint_origins\" \
-from fk) are accepted and ignored, so `kin fk --json` can be piped into `kin ik --batch -`; \
-any other field is an error. A line that fails prints {\"line\": n, \"error\": \"...\", \
-\"kind\": \"...\"}, the batch goes on, and the exit status is 1 at the end. In single mode a \
-failure is an error message on stderr and exit status 1.
+Batch mode (--batch FILE, '-' = stdin) reads one JSON object per line and prints
+one JSON line (with --json) or one table block per input line, flushed per line.
+Blank lines are skipped. Fields that other kin commands print (such as "pose" and
+"joint_origins" from fk) are accepted and ignored, so `kin fk --json` can be piped
+into `kin ik --batch -`; any other field is an error. A failed line prints
+{"line": n, "error": "...", "kind": "..."} (kind: input, unreachable,
+orientation_infeasible, not_a_rotation, not_finite, singular), the batch goes on,
+and the exit status is 1 at the end. In single mode a failure is a message on
+stderr and exit status 1.
 
 Examples:
   lynx-hil kin fk --q 0,0,0,0,0
   lynx-hil kin jacobian --q 0,0,1.5707963267948966,0,0 --json
-  echo '{\"q\":[1,1.1,1.2,1.3,1.4]}' | lynx-hil kin jacobian --batch -
+  echo '{"q":[1,1.1,1.2,1.3,1.4]}' | lynx-hil kin jacobian --batch - --json
   lynx-hil kin fk --q 0.3,0.4,-0.6,0.5,0.2 --json | lynx-hil kin ik --batch -
-  lynx-hil kin ivk --q 1,1.1,1.2,1.3,1.4 --xi 0.1,0,0,0,0,0.2 --damping none";
+  lynx-hil kin ivk --q 1,1.1,1.2,1.3,1.4 --xi 0.1,0,0,0,0,0.2 --damping none"#;
 
 /// Arguments of `lynx-hil kin`.
 #[derive(Debug, Args)]
@@ -67,9 +68,9 @@ pub enum KinOp {
     /// JSON: {"q", "pose" (4x4 homogeneous, row-major, m), "joint_origins" {"base",
     /// "shoulder", "elbow", "wrist", "tool"} (m, frame 0)}. Batch lines: {"q": [5 values]}.
     Fk(FkArgs),
-    /// The 6x5 Jacobian (rows v_x, v_y, v_z, w_x, w_y, w_z in frame 0, reference point the
-    /// tool point) with its singular values, rank, manipulability and singularity kind.
+    /// The 6x5 Jacobian, its singular values, rank, manipulability and singularity.
     ///
+    /// Rows v_x, v_y, v_z, w_x, w_y, w_z in frame 0, reference point the tool point.
     /// JSON: {"q", "jacobian" (6 rows of 5), "singular_values" (largest first), "rank",
     /// "manipulability" (product of the singular values), "singularity"
     /// (none|elbow|wrist_over_base|both)}, plus "qdot" and "xi" = J qdot when joint rates

@@ -86,6 +86,9 @@ pub struct ServoModel {
     /// Viscosity of the velocity motor (N m s/rad): the torque per unit of speed error.
     /// Large values make the loop stiff (the servo holds its speed up to the stall torque).
     pub motor_damping: f64,
+    /// Fraction of the speed limit the velocity loop stays under: the soft motor runs
+    /// faster than asked by up to torque / motor_damping when a load drives the joint.
+    pub speed_margin: f64,
     /// Viscous friction of the gear train (N m s/rad), acting always, limp or not.
     pub gear_damping: f64,
 }
@@ -97,7 +100,8 @@ impl Default for ServoModel {
             deadband_us: 1.0,
             speed_limit: None,
             stall_torque: None,
-            motor_damping: 3.0,
+            motor_damping: 10.0,
+            speed_margin: 0.05,
             gear_damping: 0.002,
         }
     }
@@ -112,6 +116,7 @@ impl ServoModel {
             speed_limit: None,
             stall_torque: None,
             motor_damping: 3.0,
+            speed_margin: 0.05,
             gear_damping: 0.05,
         }
     }

@@ -25,7 +25,7 @@ pub struct ServoParams {
     pub gain: f64,
     /// Half the deadband, in joint units (rad or m).
     pub deadband_half: f64,
-    /// Speed limit (rad/s or m/s).
+    /// Speed the velocity loop stays under (rad/s or m/s): the limit less its margin.
     pub speed_limit: f64,
     /// Stall torque (N m or N).
     pub stall_torque: f64,
@@ -45,7 +45,7 @@ impl ServoParams {
         Self {
             gain: model.gain,
             deadband_half: 0.5 * model.deadband_us * units_per_us.abs(),
-            speed_limit: model.speed_limit.unwrap_or(urdf_speed),
+            speed_limit: model.speed_limit.unwrap_or(urdf_speed) * (1.0 - model.speed_margin),
             stall_torque: model.stall_torque.unwrap_or(urdf_effort),
             range,
         }
@@ -119,7 +119,11 @@ mod tests {
     #[test]
     fn urdf_limits_fill_unset_model_fields() {
         let p = ServoParams::new(&ServoModel::default(), 0.00178, 5.0, 0.94, [-1.9, 1.7]);
-        assert_eq!(p.speed_limit, 5.0);
+        assert!(
+            (p.speed_limit - 5.0 * 0.95).abs() < 1e-12,
+            "{}",
+            p.speed_limit
+        );
         assert_eq!(p.stall_torque, 0.94);
         assert!((p.deadband_half - 0.5 * 0.00178).abs() < 1e-15);
     }

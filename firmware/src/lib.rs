@@ -26,12 +26,15 @@ extern crate std;
 /// versions match).
 pub use nalgebra;
 
+pub mod control;
+pub mod firmware;
 pub mod fk;
 pub mod ik;
 pub mod jacobian;
 pub mod link;
 pub mod motion;
 pub mod orientation;
+pub mod preflight;
 pub mod robot;
 pub mod scalar;
 pub mod servo;

@@ -717,7 +717,9 @@ impl<T: Real> Trajectory<T> for Motion<T> {
         if !is_finite(t) {
             return Err(TrajectoryError::NotFinite { field: "t" });
         }
-        let moving = t > T::zero() && t < self.duration;
+        // Inside [0, duration] the motion's own rates (one-sided at the ends, so a tracker
+        // starting at t = 0 knows how fast the motion starts); outside, at rest.
+        let moving = t >= T::zero() && t <= self.duration;
         let tc = t.clamp(T::zero(), self.duration);
         match &self.kind {
             Kind::Line {
@@ -823,6 +825,56 @@ impl<T: Real> Trajectory<T> for Motion<T> {
                 cartesian(p, v, pitch, roll, tc)
             }
         }
+    }
+}
+
+/// The seed's motions, for tests across the crate.
+#[cfg(test)]
+pub(crate) mod tests_support {
+    use crate::motion::{MotionSpec, Orientation, Pitch, Roll};
+
+    /// The seed's line (section 4.5.1) in frame 0, its z measured from `z0` (d1 for the
+    /// shoulder frame, 0 for the base frame as written).
+    pub(crate) fn seed_line(z0: f32) -> MotionSpec {
+        MotionSpec::Line {
+            start: [0.3, -0.15, -0.1 + z0],
+            end: [0.3, 0.0, 0.1 + z0],
+            duration: 1.0,
+            orientation: Orientation::LEVEL,
+        }
+    }
+
+    /// The seed's circle (section 4.5.2), z from `z0`.
+    pub(crate) fn seed_circle(z0: f32) -> MotionSpec {
+        MotionSpec::Circle {
+            center: [0.3, 0.0, z0],
+            radius: 0.1,
+            u: [0.0, 0.0, 1.0],
+            v: [0.0, 1.0, 0.0],
+            omega: 2.0,
+            phase: 0.0,
+            duration: core::f32::consts::PI,
+            orientation: Orientation::LEVEL,
+        }
+    }
+
+    /// The seed's orientation circle (section 4.5.3), z from the shoulder.
+    pub(crate) fn seed_orientation_circle() -> MotionSpec {
+        let mut c = seed_circle(0.0762);
+        if let MotionSpec::Circle { orientation, .. } = &mut c {
+            *orientation = Orientation {
+                pitch: Pitch::Sine {
+                    offset: 0.0,
+                    amplitude: core::f32::consts::PI / 8.0,
+                    omega: 2.0,
+                },
+                roll: Roll::Linear {
+                    start: 0.0,
+                    rate: 5.0,
+                },
+            };
+        }
+        c
     }
 }
 

@@ -1,0 +1,486 @@
+//! Tracking control: each control period, from the motion and the joints commanded so far,
+//! the joints to command next.
+//!
+//! Two trackers ([`TrackerKind`]):
+//! - **FeedForward**, the seed's workflow (its Figure 5): inverse kinematics gives q(t) and
+//!   inverse velocity kinematics qdot(t) along the reference.
+//! - **ResolvedRate**, closed loop: qdot = J+_DLS (xi_ref + K e), e the pose error of the
+//!   commanded joints (position, and orientation through the rotation's log), integrated
+//!   over the period; `corrections` Newton steps on the pose error at the end of the period
+//!   then remove the integration error (0 gives the textbook law).
+//!
+//! Both run the motion on their own clock tau, which advances by s dt with a time scale
+//! s in (0, 1]: s falls smoothly near singularities (from the smallest singular value of the
+//! 6x5 Jacobian, so a 5-joint arm is never stopped for lacking a sixth) and recovers when
+//! they are left, and it scales the whole joint rate vector down when a joint would pass its
+//! speed limit, so the path is kept and only the timing stretches. Commands never leave the
+//! joint limits.
+
+#![allow(
+    clippy::indexing_slicing,
+    reason = "static nalgebra matrices indexed by constants or by loops over their own dimensions: cannot panic"
+)]
+
+use core::fmt;
+
+use nalgebra::Vector3;
+
+use crate::fk::{Pose, tool_pose};
+use crate::ik::{IkConfig, IkError};
+use crate::jacobian::{Twist, jacobian};
+use crate::orientation::rotation_error;
+use crate::preflight::joints_of;
+use crate::robot::{JOINTS, Joints, Robot};
+use crate::scalar::{Real, from_f64, is_finite};
+use crate::trajectory::{CartesianSample, Motion, Sample, Trajectory, TrajectoryError};
+use crate::twist::{Quality, SolveError, SolverConfig, Workspace, solve};
+
+/// Which tracker turns the reference into joint commands.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum TrackerKind<T: Real> {
+    /// IK for q(t), inverse velocity kinematics for qdot(t).
+    FeedForward,
+    /// qdot = J+ (xi_ref + K e).
+    ResolvedRate {
+        /// Position gain (1/s).
+        k_position: T,
+        /// Orientation gain (1/s).
+        k_orientation: T,
+    },
+}
+
+/// Settings of a tracker.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ControlConfig<T: Real> {
+    /// Control period (s).
+    pub period: T,
+    /// User time scale in (0, 1] (LoadOptions::speed_scale).
+    pub speed_scale: T,
+    /// Inverse velocity kinematics settings.
+    pub solver: SolverConfig<T>,
+    /// Slowdown starts when sigma_min falls below this.
+    pub slow_sigma: T,
+    /// ... and reaches `min_scale` at this sigma_min.
+    pub stop_sigma: T,
+    /// Slowest time scale near a singularity (> 0, so the arm always gets out again).
+    pub min_scale: T,
+    /// Newton corrections per period for the resolved-rate tracker.
+    pub corrections: usize,
+    /// IK tolerances.
+    pub ik: IkConfig<T>,
+}
+
+impl<T: Real> ControlConfig<T> {
+    /// Defaults for a control period of `period` seconds.
+    pub fn new(period: T) -> Self {
+        ControlConfig {
+            period,
+            speed_scale: T::one(),
+            solver: SolverConfig::damped(),
+            slow_sigma: from_f64(0.03),
+            stop_sigma: from_f64(0.005),
+            min_scale: from_f64(0.1),
+            corrections: 1,
+            ik: IkConfig::default(),
+        }
+    }
+}
+
+/// Why a period produced no command.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ControlError {
+    /// The motion could not be sampled.
+    Trajectory(TrajectoryError),
+    /// The reference has no IK solution (preflight should have caught it).
+    Ik(IkError),
+    /// Inverse velocity kinematics failed.
+    Solve(SolveError),
+    /// A computed command is NaN or infinite (joint index).
+    NotFinite {
+        /// The joint.
+        joint: usize,
+    },
+}
+
+impl fmt::Display for ControlError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            ControlError::Trajectory(e) => write!(f, "trajectory: {e}"),
+            ControlError::Ik(e) => write!(f, "inverse kinematics: {e}"),
+            ControlError::Solve(e) => write!(f, "inverse velocity kinematics: {e}"),
+            ControlError::NotFinite { joint } => {
+                write!(f, "command for joint {} is not finite", joint + 1)
+            }
+        }
+    }
+}
+
+/// One period's command.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Command<T: Real> {
+    /// Joint targets for the end of the period (rad), inside the limits.
+    pub q: Joints<T>,
+    /// Joint rates over the period (rad/s), within the speed limits; for position control
+    /// (step waypoints) the speed limits themselves.
+    pub qdot: Joints<T>,
+    /// The motion time reached (s).
+    pub tau: T,
+    /// Time scale applied this period (1 = full speed).
+    pub slowdown: T,
+    /// Smallest singular value of J at the command (Cartesian motions; 0 otherwise).
+    pub sigma_min: T,
+    /// Quality of the inverse velocity kinematics (Cartesian motions).
+    pub quality: Option<Quality>,
+    /// A joint whose command was held at its limit this period.
+    pub limited: Option<usize>,
+    /// True once the motion's end has been reached.
+    pub done: bool,
+    /// True when the target jumps (position control): servos should move at full speed.
+    pub step: bool,
+}
+
+/// A tracker's state: its clock and the joints commanded so far (the data of a model/data
+/// split; the robot and the motion are passed in).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Tracker<T: Real> {
+    kind: TrackerKind<T>,
+    tau: T,
+    q: Joints<T>,
+    ws: Workspace<T>,
+}
+
+fn twist_of<T: Real>(c: &CartesianSample<T>) -> Twist<T> {
+    Twist::from_fn(|r, _| if r < 3 { c.velocity[r] } else { c.omega[r - 3] })
+}
+
+fn pose_error<T: Real>(target: &Pose<T>, at: &Pose<T>) -> (Vector3<T>, Vector3<T>) {
+    (
+        target.translation - at.translation,
+        rotation_error(&target.rotation, &at.rotation),
+    )
+}
+
+/// Time scale from the smallest singular value: a smoothstep from `min_scale` at
+/// `stop_sigma` to 1 at `slow_sigma`.
+pub fn singularity_scale<T: Real>(config: &ControlConfig<T>, sigma: T) -> T {
+    let span = config.slow_sigma - config.stop_sigma;
+    // Written so that a NaN span also disables the slowdown.
+    if span.partial_cmp(&T::zero()) != Some(core::cmp::Ordering::Greater) || sigma >= config.slow_sigma {
+        return T::one();
+    }
+    let x = ((sigma - config.stop_sigma) / span).clamp(T::zero(), T::one());
+    let smooth = x * x * (from_f64::<T>(3.0) - from_f64::<T>(2.0) * x);
+    config.min_scale + (T::one() - config.min_scale) * smooth
+}
+
+impl<T: Real> Tracker<T> {
+    /// A tracker at motion time 0 with the arm commanded at `q`.
+    pub fn new(kind: TrackerKind<T>, q: Joints<T>) -> Self {
+        Tracker {
+            kind,
+            tau: T::zero(),
+            q,
+            ws: Workspace::new(),
+        }
+    }
+
+    /// The joints commanded so far.
+    pub fn q(&self) -> &Joints<T> {
+        &self.q
+    }
+
+    /// The motion time reached (s).
+    pub fn tau(&self) -> T {
+        self.tau
+    }
+
+    fn reference(&self, motion: &Motion<T>, t: T) -> Result<Sample<T>, ControlError> {
+        motion.sample(t).map_err(ControlError::Trajectory)
+    }
+
+    /// Computes and commits the command for the next period.
+    pub fn step(
+        &mut self,
+        robot: &Robot<T>,
+        motion: &Motion<T>,
+        config: &ControlConfig<T>,
+    ) -> Result<Command<T>, ControlError> {
+        let dt = config.period;
+        let now = self.reference(motion, self.tau)?;
+        let step = motion.is_step();
+        // 1. The nominal joint rate at the current motion time, and the conditioning.
+        let (qdot_nominal, sigma, quality) = match &now {
+            Sample::Joint(j) => (j.qdot, T::zero(), None),
+            Sample::Cartesian(c) => {
+                let q_ref = match self.kind {
+                    TrackerKind::FeedForward => {
+                        joints_of(robot, &now, &self.q, &config.ik).map_err(ControlError::Ik)?
+                    }
+                    TrackerKind::ResolvedRate { .. } => self.q,
+                };
+                let s = solve(
+                    &jacobian(robot, &q_ref),
+                    &twist_of(c),
+                    &config.solver,
+                    &mut self.ws,
+                )
+                .map_err(ControlError::Solve)?;
+                (s.qdot, s.sigma_min, Some(s.quality))
+            }
+        };
+        // 2. The time scale: user, singularity, speed.
+        let s_sing = if quality.is_some() {
+            singularity_scale(config, sigma)
+        } else {
+            T::one()
+        };
+        let mut scale = config.speed_scale * s_sing;
+        for i in 0..JOINTS {
+            let rate = qdot_nominal[i].abs() * scale;
+            if rate > robot.max_speed[i] {
+                scale *= robot.max_speed[i] / rate;
+            }
+        }
+        let mut tau_next = (self.tau + scale * dt).min(motion.duration());
+        // 3. The joint target at the end of the period.
+        let mut q_next = self.target(robot, motion, config, tau_next)?;
+        // 4. Speed guard on what is actually commanded (the nominal rate is a linearisation).
+        if !step {
+            let mut ratio = T::one();
+            for i in 0..JOINTS {
+                let r = (q_next[i] - self.q[i]).abs() / (robot.max_speed[i] * dt);
+                if r > ratio {
+                    ratio = r;
+                }
+            }
+            if ratio > T::one() {
+                tau_next = self.tau + (tau_next - self.tau) / ratio;
+                scale /= ratio;
+                let retry = self.target(robot, motion, config, tau_next)?;
+                // Whatever is left over is cut off: the limit is never exceeded.
+                q_next = Joints::from_fn(|i, _| {
+                    let lim = robot.max_speed[i] * dt;
+                    self.q[i] + (retry[i] - self.q[i]).clamp(-lim, lim)
+                });
+            }
+        }
+        // 5. Joint limits.
+        let mut limited = None;
+        for i in 0..JOINTS {
+            if !is_finite(q_next[i]) {
+                return Err(ControlError::NotFinite { joint: i });
+            }
+            let c = q_next[i].clamp(robot.lower[i], robot.upper[i]);
+            if c != q_next[i] {
+                limited = limited.or(Some(i));
+                q_next[i] = c;
+            }
+        }
+        let qdot = if step {
+            robot.max_speed
+        } else {
+            (q_next - self.q) / dt
+        };
+        self.q = q_next;
+        self.tau = tau_next;
+        let sigma_at = match (&now, quality) {
+            (Sample::Cartesian(_), Some(_)) => sigma,
+            _ => T::zero(),
+        };
+        Ok(Command {
+            q: q_next,
+            qdot,
+            tau: tau_next,
+            slowdown: scale / config.speed_scale.max(from_f64(1e-6)),
+            sigma_min: sigma_at,
+            quality,
+            limited,
+            done: tau_next >= motion.duration(),
+            step,
+        })
+    }
+
+    fn target(
+        &mut self,
+        robot: &Robot<T>,
+        motion: &Motion<T>,
+        config: &ControlConfig<T>,
+        tau: T,
+    ) -> Result<Joints<T>, ControlError> {
+        let next = self.reference(motion, tau)?;
+        match (&next, self.kind) {
+            (Sample::Joint(j), _) => Ok(j.q),
+            (Sample::Cartesian(_), TrackerKind::FeedForward) => {
+                joints_of(robot, &next, &self.q, &config.ik).map_err(ControlError::Ik)
+            }
+            (
+                Sample::Cartesian(c),
+                TrackerKind::ResolvedRate {
+                    k_position,
+                    k_orientation,
+                },
+            ) => {
+                // Predictor: the rate law at the start of the period.
+                let now = self.reference(motion, self.tau)?;
+                let Sample::Cartesian(c0) = now else {
+                    return Ok(self.q);
+                };
+                let at = tool_pose(robot, &self.q);
+                let (ep, eo) = pose_error(
+                    &Pose {
+                        rotation: c0.rotation,
+                        translation: c0.position,
+                    },
+                    &at,
+                );
+                // The feed-forward twist over the motion time actually advanced (shorter than
+                // scale * dt at the motion's end).
+                let advance = (tau - self.tau) / config.period;
+                let xi = twist_of(&c0) * advance
+                    + Twist::from_fn(|r, _| {
+                        if r < 3 {
+                            ep[r] * k_position
+                        } else {
+                            eo[r - 3] * k_orientation
+                        }
+                    });
+                let s = solve(&jacobian(robot, &self.q), &xi, &config.solver, &mut self.ws)
+                    .map_err(ControlError::Solve)?;
+                let mut q = self.q + s.qdot * config.period;
+                // Corrector: Newton steps on the pose error at the end of the period.
+                let target = Pose {
+                    rotation: c.rotation,
+                    translation: c.position,
+                };
+                for _ in 0..config.corrections {
+                    let (ep, eo) = pose_error(&target, &tool_pose(robot, &q));
+                    let delta = Twist::from_fn(|r, _| if r < 3 { ep[r] } else { eo[r - 3] });
+                    let s = solve(&jacobian(robot, &q), &delta, &config.solver, &mut self.ws)
+                        .map_err(ControlError::Solve)?;
+                    q += s.qdot;
+                }
+                Ok(q)
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::preflight::{PreflightConfig, run};
+    use crate::scalar::{Fixed, from_f32, to_f64};
+    use crate::trajectory::tests_support::{seed_circle, seed_line};
+
+    /// A pure kinematic loop: the command is fed straight back. Returns the worst tool
+    /// position error against the reference at the commanded motion time (m).
+    fn track<T: Real>(spec: &crate::motion::MotionSpec, kind: TrackerKind<T>) -> f64 {
+        let r = Robot::<T>::lynx();
+        let m = Motion::new(spec, &r, &Joints::zeros()).unwrap();
+        let plan = run(
+            &r,
+            &m,
+            &Joints::zeros(),
+            &PreflightConfig {
+                period: from_f64(0.02),
+                ..PreflightConfig::default()
+            },
+        )
+        .unwrap();
+        let cfg = ControlConfig::new(from_f64(0.02));
+        let mut tr = Tracker::new(kind, plan.start);
+        let mut worst = 0.0f64;
+        for _ in 0..1000 {
+            let c = tr.step(&r, &m, &cfg).unwrap();
+            for i in 0..JOINTS {
+                assert!(to_f64((c.q[i] - plan.start[i]).abs()) < 10.0);
+                assert!(to_f64(c.qdot[i].abs()) <= to_f64(r.max_speed[i]) * (1.0 + 1e-6));
+            }
+            if let Sample::Cartesian(s) = m.sample(c.tau).unwrap() {
+                let p = tool_pose(&r, &c.q).translation;
+                let e = to_f64((p - s.position).amax());
+                if std::env::var("TRACE").is_ok() {
+                    std::println!(
+                        "tau {} err {e:.3e} slow {} sig {}",
+                        to_f64(c.tau),
+                        to_f64(c.slowdown),
+                        to_f64(c.sigma_min)
+                    );
+                }
+                worst = worst.max(e);
+            }
+            if c.done {
+                break;
+            }
+        }
+        assert!(to_f64(tr.tau()) >= to_f64(m.duration()) - 1e-3);
+        worst
+    }
+
+    fn resolved<T: Real>() -> TrackerKind<T> {
+        TrackerKind::ResolvedRate {
+            k_position: from_f32(10.0),
+            k_orientation: from_f32(10.0),
+        }
+    }
+
+    #[test]
+    fn both_trackers_follow_the_seed_line_and_circle_in_f64_within_1e6() {
+        for spec in [seed_line(0.0762), seed_circle(0.0762)] {
+            let ff = track::<f64>(&spec, TrackerKind::FeedForward);
+            let rr = track::<f64>(&spec, resolved());
+            assert!(ff < 1e-6, "feed-forward {ff}");
+            assert!(rr < 1e-6, "resolved rate {rr}");
+        }
+    }
+
+    #[test]
+    fn f32_and_fixed_point_follow_within_their_stated_bounds() {
+        for spec in [seed_line(0.0762), seed_circle(0.0762)] {
+            let ff = track::<f32>(&spec, TrackerKind::FeedForward);
+            let rr = track::<f32>(&spec, resolved());
+            assert!(ff < 1e-5 && rr < 1e-5, "f32: {ff} {rr}");
+            let ff = track::<Fixed>(&spec, TrackerKind::FeedForward);
+            let rr = track::<Fixed>(&spec, resolved());
+            assert!(ff < 1e-3 && rr < 1e-3, "I16F16: {ff} {rr}");
+        }
+    }
+
+    #[test]
+    fn slowdown_is_smooth_and_recovers() {
+        let cfg = ControlConfig::<f64>::new(0.02);
+        assert_eq!(singularity_scale(&cfg, 0.05), 1.0);
+        assert_eq!(singularity_scale(&cfg, 0.0), 0.1);
+        let mut prev = singularity_scale(&cfg, 0.0);
+        for k in 0..=100 {
+            let s = singularity_scale(&cfg, 0.04 * k as f64 / 100.0);
+            assert!(s >= prev && s - prev < 0.05);
+            prev = s;
+        }
+    }
+
+    #[test]
+    fn joint_velocity_motion_stops_at_the_limit_without_passing_it() {
+        let r = Robot::<f64>::lynx();
+        let spec = crate::motion::MotionSpec::JointVelocity {
+            qdot: [0.5; 5],
+            max_duration: 30.0,
+        };
+        let m = Motion::new(&spec, &r, &Joints::zeros()).unwrap();
+        let mut tr = Tracker::new(TrackerKind::FeedForward, Joints::zeros());
+        let cfg = ControlConfig::new(0.02);
+        let mut last = None;
+        for _ in 0..400 {
+            let c = tr.step(&r, &m, &cfg).unwrap();
+            assert!(r.within_limits(&c.q));
+            last = Some(c);
+            if c.done {
+                break;
+            }
+        }
+        let c = last.unwrap();
+        assert!(c.done);
+        assert!((c.q[0] - 1.4).abs() < 1e-6, "{:?}", c.q);
+        assert!((c.tau - 2.8).abs() < 1e-6);
+    }
+}

@@ -1,0 +1,921 @@
+//! The firmware: one state machine that owns the link, the motion, the tracker and the
+//! servo output.
+//!
+//! ```text
+//!  Idle --Load--> Armed --Start--> Running --end--> Done
+//!                   ^                 |  \--Stop/Hold--> Stopped --Resume--> Running
+//!                   +-----Load--------+-- (from Idle, Armed, Done, Stopped)
+//!  any --fault / EmergencyStop--> Faulted --ClearFault--> Idle
+//! ```
+//!
+//! One call of [`Firmware::poll`] per control period takes the host bytes received since
+//! the last call and writes host bytes and servo bytes out through [`ByteSink`]s, so the
+//! same code runs in a host process, under QEMU and on a board. A motion advances only on a
+//! [`Request::Tick`]: a period without one counts towards the watchdog, which holds the
+//! arm and faults after [`Configuration::watchdog_ticks`].
+//!
+//! Servo output: while a motion runs, every tick sends one SSC-32 group move to the joints
+//! of the end of the period with `T` = the period, so the board interpolates each channel
+//! at exactly the commanded rate (no per-channel `S`, whose rounding to whole us/s would
+//! stretch a group). Position control through step waypoints sends `S` = the speed limits
+//! and no `T`. Holding (stop, fault, emergency stop) sends `STOP` to every arm channel, so
+//! the servos stay powered where they are: a limp shoulder would drop the arm. Until the
+//! first move the outputs stay off, as on power-up, and joint feedback (if the host has
+//! some) is adopted as the commanded position.
+
+use core::fmt;
+
+use heapless::Deque;
+
+use crate::control::{
+    Command as ControlCommand, ControlConfig, ControlError, Tracker, TrackerKind,
+};
+use crate::link::{
+    Configuration, Counters, Decoder, Envelope, FIRMWARE_VERSION, Fault, Field, InvalidField,
+    LoadOptions, MAX_FRAME_LEN, NackReason, NotExecutedReason, PROTOCOL_VERSION, PreflightFailure,
+    QueryKind, Reply, Request, RequestKind, Rule, ScalarKind, State, Status,
+    Tracker as WireTracker, encode,
+};
+use crate::motion::{JointWaypoint, MotionSpec, TimeScaling};
+use crate::preflight::{Plan, PreflightConfig, run as preflight};
+use crate::robot::{JOINTS, Joints, Robot, RobotDescription, RobotError};
+use crate::scalar::{Real, from_f32, from_f64, is_finite, to_f32};
+use crate::servo::{
+    Calibration, CalibrationError, Channel, Command as ServoCommand, GripperTarget, Servos,
+};
+use crate::trajectory::{Motion, TrajectoryError};
+
+/// Time a Stop takes to bring the motion's time scale from full to zero (s).
+pub const STOP_TIME: f32 = 0.25;
+/// Approach moves (to a motion's start, and Home) run at this fraction of the speed limits.
+pub const APPROACH_SPEED: f32 = 0.5;
+/// A motion starts without an approach when every joint is this close to its start (rad).
+pub const AT_START: f32 = 1e-3;
+/// Replies kept to answer a retransmitted request without acting twice.
+pub const REMEMBERED_REPLIES: usize = 4;
+
+/// Where the firmware writes bytes: the host port or the servo port.
+pub trait ByteSink {
+    /// Writes all of `bytes` or nothing.
+    fn write_bytes(&mut self, bytes: &[u8]) -> Result<(), SinkFull>;
+}
+
+/// A [`ByteSink`] had no room for the whole write.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SinkFull;
+
+impl<const N: usize> ByteSink for heapless::Vec<u8, N> {
+    fn write_bytes(&mut self, bytes: &[u8]) -> Result<(), SinkFull> {
+        self.extend_from_slice(bytes).map_err(|_| SinkFull)
+    }
+}
+
+/// Why the firmware could not be built.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum InitError {
+    /// The robot description was refused.
+    Robot(RobotError),
+    /// The calibration was refused.
+    Calibration(CalibrationError),
+}
+
+impl fmt::Display for InitError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            InitError::Robot(e) => write!(f, "{e}"),
+            InitError::Calibration(e) => write!(f, "{e}"),
+        }
+    }
+}
+
+/// Counts kept by the firmware beyond the link's.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Statistics {
+    /// Ticks that ran a control step.
+    pub ticks: u32,
+    /// Ticks whose seq repeated the last one (ignored).
+    pub duplicate_ticks: u32,
+    /// Ticks missing from the seq sequence.
+    pub missed_ticks: u32,
+    /// Host or servo writes that did not fit their sink.
+    pub dropped_writes: u32,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Origin {
+    Load,
+    Home,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+struct Loaded<T: Real> {
+    motion: Motion<T>,
+    options: LoadOptions,
+    plan: Plan<T>,
+    id: u16,
+    origin: Origin,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+struct Running<T: Real> {
+    approach: Option<Motion<T>>,
+    tracker: Tracker<T>,
+    /// Time scale while decelerating for a Stop.
+    decel: Option<T>,
+}
+
+/// The firmware, generic over the scalar it computes in.
+#[derive(Debug, Clone)]
+pub struct Firmware<T: Real> {
+    robot: Robot<T>,
+    servos: Servos,
+    scalar: ScalarKind,
+    config: Configuration,
+    period: T,
+    decoder: Decoder<MAX_FRAME_LEN>,
+    state: State,
+    q_cmd: Joints<T>,
+    qdot_cmd: Joints<T>,
+    gripper: T,
+    outputs_on: bool,
+    loaded: Option<Loaded<T>>,
+    running: Option<Running<T>>,
+    held: bool,
+    last_fault: Option<Fault>,
+    last_preflight: Option<PreflightFailure>,
+    last_seq: Option<u32>,
+    missed: u16,
+    slowdown: T,
+    sigma: T,
+    tick_cost: u32,
+    recent: Deque<(u16, RequestKind, Reply), REMEMBERED_REPLIES>,
+    stats: Statistics,
+}
+
+fn wire_joints<T: Real>(q: &Joints<T>) -> [f32; JOINTS] {
+    core::array::from_fn(|i| q.get(i).copied().map(to_f32).unwrap_or(0.0))
+}
+
+/// The wire form of a trajectory's refusal.
+pub fn invalid_motion(e: &TrajectoryError) -> InvalidField {
+    let field_of = |name: &str| match name {
+        "duration" | "total duration" => Field::Duration,
+        "start" => Field::Start,
+        "end" => Field::End,
+        "center" => Field::Center,
+        "radius" => Field::Radius,
+        "u" => Field::AxisU,
+        "v" => Field::AxisV,
+        "omega" | "omega * duration" => Field::Omega,
+        "phase" => Field::Phase,
+        "qdot" => Field::Qdot,
+        "max_duration" => Field::MaxDuration,
+        "points.position" => Field::WaypointPosition,
+        "points.q" => Field::WaypointQ,
+        "points.duration" => Field::WaypointDuration,
+        "points.pitch" => Field::Pitch,
+        "points.roll" => Field::Roll,
+        n if n.starts_with("pitch") => Field::Pitch,
+        n if n.starts_with("roll") => Field::Roll,
+        _ => Field::Duration,
+    };
+    match *e {
+        TrajectoryError::NotFinite { field } => InvalidField {
+            field: field_of(field),
+            index: None,
+            value: f32::NAN,
+            rule: Rule::Finite,
+            limit: 0.0,
+        },
+        TrajectoryError::OutOfRange {
+            field,
+            value,
+            limit,
+        } => InvalidField {
+            field: field_of(field),
+            index: None,
+            value,
+            rule: if value < limit {
+                Rule::AtLeast
+            } else {
+                Rule::AtMost
+            },
+            limit,
+        },
+        TrajectoryError::TooFewWaypoints { count } => InvalidField {
+            field: Field::Waypoints,
+            index: None,
+            value: count as f32,
+            rule: Rule::AtLeast,
+            limit: 2.0,
+        },
+        TrajectoryError::NotOrthonormal { deviation } => InvalidField {
+            field: Field::AxisV,
+            index: None,
+            value: deviation,
+            rule: Rule::AtMost,
+            limit: 1e-3,
+        },
+        TrajectoryError::OnBaseAxis { distance, .. } => InvalidField {
+            field: Field::Start,
+            index: None,
+            value: distance,
+            rule: Rule::AtLeast,
+            limit: crate::trajectory::MIN_AXIS_DISTANCE as f32,
+        },
+        TrajectoryError::Orientation(_) => InvalidField {
+            field: Field::Pitch,
+            index: None,
+            value: f32::NAN,
+            rule: Rule::Finite,
+            limit: 0.0,
+        },
+    }
+}
+
+impl<T: Real> Firmware<T> {
+    /// A firmware for `robot` that believes the servos are calibrated as `calibration`.
+    pub fn new(
+        robot: &RobotDescription,
+        calibration: &Calibration,
+        scalar: ScalarKind,
+    ) -> Result<Self, InitError> {
+        let robot = Robot::new(robot).map_err(InitError::Robot)?;
+        let servos = Servos::new(calibration).map_err(InitError::Calibration)?;
+        let config = Configuration::default();
+        Ok(Firmware {
+            robot,
+            servos,
+            scalar,
+            period: from_f64(f64::from(config.control_period_us) * 1e-6),
+            config,
+            decoder: Decoder::new(),
+            state: State::Idle,
+            q_cmd: Joints::zeros(),
+            qdot_cmd: Joints::zeros(),
+            gripper: T::zero(),
+            outputs_on: false,
+            loaded: None,
+            running: None,
+            held: false,
+            last_fault: None,
+            last_preflight: None,
+            last_seq: None,
+            missed: 0,
+            slowdown: T::one(),
+            sigma: T::zero(),
+            tick_cost: 0,
+            recent: Deque::new(),
+            stats: Statistics::default(),
+        })
+    }
+
+    /// The state.
+    pub fn state(&self) -> State {
+        self.state
+    }
+
+    /// The joints commanded last (rad).
+    pub fn q_cmd(&self) -> &Joints<T> {
+        &self.q_cmd
+    }
+
+    /// The latched fault.
+    pub fn fault(&self) -> Option<Fault> {
+        self.last_fault
+    }
+
+    /// The firmware's own counts.
+    pub fn statistics(&self) -> Statistics {
+        self.stats
+    }
+
+    /// The link's counters.
+    pub fn link_counters(&self) -> Counters {
+        self.decoder.counters()
+    }
+
+    /// Sets the cost of the last tick as the board measured it (reported in Status).
+    pub fn set_tick_cost(&mut self, cost: u32) {
+        self.tick_cost = cost;
+    }
+
+    /// One control period: handles every frame in `rx` (a Tick runs the control step),
+    /// then the watchdog.
+    pub fn poll(&mut self, rx: &[u8], host: &mut impl ByteSink, servo: &mut impl ByteSink) {
+        let mut decoder = core::mem::take(&mut self.decoder);
+        let mut ticked = false;
+        decoder.push::<Envelope>(rx, |frame| {
+            // Corrupt frames are counted by the decoder and cannot be answered: they carry no
+            // trustworthy id. The host resends what it does not see answered.
+            if let Ok(env) = frame {
+                if matches!(env.request, Request::Tick { .. }) {
+                    ticked = true;
+                }
+                self.handle(env, host, servo);
+            }
+        });
+        self.decoder = decoder;
+        if ticked {
+            self.missed = 0;
+        } else {
+            self.missed = self.missed.saturating_add(1);
+            if self.moving() && self.missed > self.config.watchdog_ticks {
+                self.enter_fault(
+                    Fault::Watchdog {
+                        missed_ticks: self.missed,
+                    },
+                    host,
+                    servo,
+                );
+            }
+        }
+    }
+
+    fn moving(&self) -> bool {
+        self.state == State::Running
+    }
+
+    fn send(&mut self, reply: &Reply, host: &mut impl ByteSink) {
+        let mut buf = [0u8; MAX_FRAME_LEN];
+        match encode(reply, &mut buf) {
+            Ok(n) => {
+                if host.write_bytes(buf.get(..n).unwrap_or(&[])).is_err() {
+                    self.stats.dropped_writes = self.stats.dropped_writes.saturating_add(1);
+                }
+            }
+            Err(_) => self.stats.dropped_writes = self.stats.dropped_writes.saturating_add(1),
+        }
+    }
+
+    fn answer(&mut self, id: u16, kind: RequestKind, reply: Reply, host: &mut impl ByteSink) {
+        if self.recent.is_full() {
+            let _ = self.recent.pop_front();
+        }
+        let _ = self.recent.push_back((id, kind, reply));
+        self.send(&reply, host);
+    }
+
+    fn nack(&mut self, id: u16, kind: RequestKind, reason: NackReason, host: &mut impl ByteSink) {
+        self.answer(id, kind, Reply::Nack { id, reason }, host);
+    }
+
+    fn wrong_state(&mut self, id: u16, kind: RequestKind, host: &mut impl ByteSink) {
+        let reason = NackReason::WrongState {
+            state: self.state,
+            request: kind,
+        };
+        self.nack(id, kind, reason, host);
+    }
+
+    fn servo_write(&mut self, cmd: &ServoCommand<'_>, servo: &mut impl ByteSink) {
+        let mut buf = [0u8; 160];
+        match cmd.encode(&mut buf) {
+            Ok(n) => {
+                if servo.write_bytes(buf.get(..n).unwrap_or(&[])).is_err() {
+                    self.stats.dropped_writes = self.stats.dropped_writes.saturating_add(1);
+                }
+            }
+            Err(_) => self.stats.dropped_writes = self.stats.dropped_writes.saturating_add(1),
+        }
+    }
+
+    /// Holds every arm channel where it is (`STOP`), if the outputs are on.
+    fn hold_servos(&mut self, servo: &mut impl ByteSink) {
+        if !self.outputs_on {
+            return;
+        }
+        let channels: [Channel; JOINTS + 1] = {
+            let j = self.servos.joints();
+            [
+                j[0].channel(),
+                j[1].channel(),
+                j[2].channel(),
+                j[3].channel(),
+                j[4].channel(),
+                self.servos.gripper().channel(),
+            ]
+        };
+        for ch in channels {
+            self.servo_write(&ServoCommand::Stop(ch), servo);
+        }
+    }
+
+    fn emit(
+        &mut self,
+        cmd: &ControlCommand<T>,
+        servo: &mut impl ByteSink,
+        host: &mut impl ByteSink,
+    ) {
+        let gripper = Some(GripperTarget {
+            opening: self.gripper,
+            speed: None,
+        });
+        let speeds = self.robot.max_speed;
+        let mv = if cmd.step {
+            self.servos.arm_move(&cmd.q, Some(&speeds), gripper)
+        } else {
+            self.servos.arm_move(&cmd.q, None, gripper)
+        };
+        match mv {
+            Ok(mv) => {
+                let time_ms = if cmd.step {
+                    None
+                } else {
+                    Some((self.config.control_period_us / 1000).clamp(1, 65535) as u16)
+                };
+                self.servo_write(
+                    &ServoCommand::Move {
+                        moves: mv.as_slice(),
+                        time_ms,
+                    },
+                    servo,
+                );
+                self.outputs_on = true;
+            }
+            Err(_) => self.enter_fault(
+                Fault::NonFinite {
+                    field: Field::QCommand,
+                },
+                host,
+                servo,
+            ),
+        }
+    }
+
+    /// Latches `fault`, holds the servos and reports the pending command as not executed.
+    fn enter_fault(&mut self, fault: Fault, host: &mut impl ByteSink, servo: &mut impl ByteSink) {
+        self.hold_servos(servo);
+        self.last_fault = Some(fault);
+        self.state = State::Faulted;
+        self.running = None;
+        self.qdot_cmd = Joints::zeros();
+        if let Some(l) = self.loaded.take() {
+            self.send(
+                &Reply::NotExecuted {
+                    id: l.id,
+                    reason: NotExecutedReason::Faulted(fault),
+                },
+                host,
+            );
+        }
+    }
+
+    fn preempt(&mut self, by: RequestKind, host: &mut impl ByteSink) {
+        self.running = None;
+        if let Some(l) = self.loaded.take() {
+            self.send(
+                &Reply::NotExecuted {
+                    id: l.id,
+                    reason: NotExecutedReason::Preempted { by },
+                },
+                host,
+            );
+        }
+    }
+
+    fn status(&self, seq: u32) -> Status {
+        Status {
+            seq,
+            state: self.state,
+            t: self.running.as_ref().map_or(0.0, |r| {
+                if r.approach.is_some() {
+                    0.0
+                } else {
+                    to_f32(r.tracker.tau())
+                }
+            }),
+            q_cmd: wire_joints(&self.q_cmd),
+            qdot_cmd: wire_joints(&self.qdot_cmd),
+            gripper: to_f32(self.gripper),
+            slowdown: to_f32(self.slowdown),
+            conditioning: to_f32(self.sigma),
+            last_fault: self.last_fault,
+            preflight: self.last_preflight,
+            counters: self.decoder.counters(),
+            tick_cost: self.tick_cost,
+        }
+    }
+
+    fn preflight_config(&self, options: &LoadOptions) -> PreflightConfig<T> {
+        PreflightConfig {
+            period: self.period,
+            limit_margin: from_f32(options.limit_margin),
+            speed_scale: from_f32(options.speed_scale),
+            keep_out: self.config.keep_out.clone(),
+            ..PreflightConfig::default()
+        }
+    }
+
+    fn tracker_kind(options: &LoadOptions) -> TrackerKind<T> {
+        match options.tracker {
+            WireTracker::FeedForward => TrackerKind::FeedForward,
+            WireTracker::ResolvedRate {
+                k_position,
+                k_orientation,
+            } => TrackerKind::ResolvedRate {
+                k_position: from_f32(k_position),
+                k_orientation: from_f32(k_orientation),
+            },
+        }
+    }
+
+    /// A quintic joint move from the commanded joints to `to` at the approach speed.
+    fn approach_to(&self, to: &Joints<T>) -> Option<Motion<T>> {
+        let mut longest = 0.0f32;
+        let mut far = false;
+        let limits = self.robot.description.max_speed;
+        for ((&a, &b), &vmax) in to.iter().zip(self.q_cmd.iter()).zip(limits.iter()) {
+            let d = to_f32((a - b).abs());
+            if d > AT_START {
+                far = true;
+            }
+            // A quintic's peak rate is 1.875 times its mean.
+            longest = longest.max(1.875 * d / (APPROACH_SPEED * vmax));
+        }
+        if !far {
+            return None;
+        }
+        let mut points = heapless::Vec::new();
+        let _ = points.push(JointWaypoint {
+            q: wire_joints(&self.q_cmd),
+            duration: 0.0,
+        });
+        let _ = points.push(JointWaypoint {
+            q: wire_joints(to),
+            duration: longest.max(0.1),
+        });
+        let spec = MotionSpec::JointWaypoints {
+            points,
+            scaling: TimeScaling::Quintic,
+        };
+        Motion::new(&spec, &self.robot, &self.q_cmd).ok()
+    }
+
+    fn handle(&mut self, env: Envelope, host: &mut impl ByteSink, servo: &mut impl ByteSink) {
+        let Envelope { id, request } = env;
+        let kind = request.kind();
+        if let Request::Tick { seq, feedback, .. } = request {
+            self.tick(seq, feedback, host, servo);
+            return;
+        }
+        // A retransmission gets the same answer and no second effect.
+        if let Some(reply) = self
+            .recent
+            .iter()
+            .find(|(i, k, _)| *i == id && *k == kind)
+            .map(|(_, _, r)| *r)
+        {
+            self.send(&reply, host);
+            return;
+        }
+        let ack = Reply::Ack { id };
+        match request {
+            Request::Tick { .. } => {}
+            Request::Hello { protocol } => {
+                if protocol != PROTOCOL_VERSION {
+                    let reason = NackReason::ProtocolMismatch {
+                        supported: PROTOCOL_VERSION,
+                        requested: protocol,
+                    };
+                    self.nack(id, kind, reason, host);
+                } else {
+                    self.answer(id, kind, ack, host);
+                    self.send(&self.hello(), host);
+                }
+            }
+            Request::Query(q) => {
+                self.answer(id, kind, ack, host);
+                let reply = match q {
+                    QueryKind::Status => Reply::Status(self.status(self.last_seq.unwrap_or(0))),
+                    QueryKind::Version => self.hello(),
+                    QueryKind::Counters => Reply::Counters(self.decoder.counters()),
+                };
+                self.send(&reply, host);
+            }
+            Request::Configure(c) => {
+                if !matches!(self.state, State::Idle | State::Done) {
+                    return self.wrong_state(id, kind, host);
+                }
+                if let Err(e) = c.validate() {
+                    return self.nack(id, kind, NackReason::InvalidConfiguration(e), host);
+                }
+                self.period = from_f64(f64::from(c.control_period_us) * 1e-6);
+                self.config = c;
+                self.answer(id, kind, ack, host);
+            }
+            Request::SetCalibration(cal) => {
+                if self.state != State::Idle {
+                    return self.wrong_state(id, kind, host);
+                }
+                match Servos::new(&cal) {
+                    Ok(s) => {
+                        self.servos = s;
+                        self.answer(id, kind, ack, host);
+                    }
+                    Err(e) => self.nack(id, kind, NackReason::InvalidConfiguration(e.into()), host),
+                }
+            }
+            Request::Load { motion, options } => {
+                if !matches!(
+                    self.state,
+                    State::Idle | State::Armed | State::Done | State::Stopped
+                ) {
+                    return self.wrong_state(id, kind, host);
+                }
+                if let Err(e) = options.validate(&self.robot.description) {
+                    return self.nack(id, kind, NackReason::InvalidMotion(e), host);
+                }
+                let m = match Motion::new(&motion, &self.robot, &self.q_cmd) {
+                    Ok(m) => m,
+                    Err(e) => {
+                        return self.nack(
+                            id,
+                            kind,
+                            NackReason::InvalidMotion(invalid_motion(&e)),
+                            host,
+                        );
+                    }
+                };
+                match preflight(
+                    &self.robot,
+                    &m,
+                    &self.q_cmd,
+                    &self.preflight_config(&options),
+                ) {
+                    Err(f) => {
+                        self.last_preflight = Some(f);
+                        self.nack(id, kind, NackReason::PreflightFailed(f), host);
+                    }
+                    Ok(plan) => {
+                        self.preempt(RequestKind::Load, host);
+                        self.last_preflight = None;
+                        self.gripper = from_f32(options.gripper);
+                        self.loaded = Some(Loaded {
+                            motion: m,
+                            options,
+                            plan,
+                            id,
+                            origin: Origin::Load,
+                        });
+                        self.state = State::Armed;
+                        self.answer(id, kind, ack, host);
+                    }
+                }
+            }
+            Request::Start => {
+                if self.state != State::Armed {
+                    return self.wrong_state(id, kind, host);
+                }
+                let Some(l) = &self.loaded else {
+                    return self.wrong_state(id, kind, host);
+                };
+                let approach = self.approach_to(&l.plan.start);
+                let kind_of = if approach.is_some() {
+                    TrackerKind::FeedForward
+                } else {
+                    Self::tracker_kind(&l.options)
+                };
+                self.running = Some(Running {
+                    approach,
+                    tracker: Tracker::new(kind_of, self.q_cmd),
+                    decel: None,
+                });
+                self.state = State::Running;
+                self.answer(id, kind, ack, host);
+            }
+            Request::Home => {
+                if !matches!(
+                    self.state,
+                    State::Idle | State::Armed | State::Done | State::Stopped
+                ) {
+                    return self.wrong_state(id, kind, host);
+                }
+                self.preempt(RequestKind::Home, host);
+                let home = Joints::zeros();
+                let options = LoadOptions {
+                    gripper: to_f32(self.gripper),
+                    ..LoadOptions::default()
+                };
+                let motion = self.approach_to(&home);
+                self.answer(id, kind, ack, host);
+                match motion {
+                    None => self.send(&Reply::Executed { id }, host),
+                    Some(m) => {
+                        let plan = Plan {
+                            start: self.q_cmd,
+                            end: home,
+                            samples: 0,
+                            peak_speed_ratio: from_f32(APPROACH_SPEED),
+                            min_sigma: None,
+                            min_clearance: None,
+                        };
+                        self.loaded = Some(Loaded {
+                            motion: m,
+                            options,
+                            plan,
+                            id,
+                            origin: Origin::Home,
+                        });
+                        self.running = Some(Running {
+                            approach: None,
+                            tracker: Tracker::new(TrackerKind::FeedForward, self.q_cmd),
+                            decel: None,
+                        });
+                        self.state = State::Running;
+                    }
+                }
+            }
+            Request::Stop => {
+                if self.state != State::Running {
+                    return self.wrong_state(id, kind, host);
+                }
+                let scale = self
+                    .loaded
+                    .as_ref()
+                    .map_or(T::one(), |l| from_f32(l.options.speed_scale));
+                if let Some(r) = &mut self.running {
+                    r.decel = Some(scale);
+                }
+                self.answer(id, kind, ack, host);
+            }
+            Request::Hold => {
+                if self.state != State::Running {
+                    return self.wrong_state(id, kind, host);
+                }
+                self.hold_servos(servo);
+                self.qdot_cmd = Joints::zeros();
+                self.held = true;
+                self.state = State::Stopped;
+                self.answer(id, kind, ack, host);
+            }
+            Request::Resume => {
+                if self.state != State::Stopped {
+                    return self.wrong_state(id, kind, host);
+                }
+                if let Some(r) = &mut self.running {
+                    r.decel = None;
+                }
+                self.held = false;
+                self.state = State::Running;
+                self.answer(id, kind, ack, host);
+            }
+            Request::EmergencyStop => {
+                self.answer(id, kind, ack, host);
+                self.enter_fault(Fault::EmergencyStop, host, servo);
+            }
+            Request::ClearFault => {
+                if self.state != State::Faulted {
+                    return self.wrong_state(id, kind, host);
+                }
+                self.last_fault = None;
+                self.state = State::Idle;
+                self.answer(id, kind, ack, host);
+            }
+        }
+    }
+
+    fn hello(&self) -> Reply {
+        Reply::Hello {
+            protocol: PROTOCOL_VERSION,
+            firmware: FIRMWARE_VERSION,
+            scalar: self.scalar,
+        }
+    }
+
+    fn tick(
+        &mut self,
+        seq: u32,
+        feedback: Option<[f32; JOINTS]>,
+        host: &mut impl ByteSink,
+        servo: &mut impl ByteSink,
+    ) {
+        if let Some(last) = self.last_seq {
+            if seq == last {
+                self.stats.duplicate_ticks = self.stats.duplicate_ticks.saturating_add(1);
+                self.send(&Reply::Status(self.status(seq)), host);
+                return;
+            }
+            if seq < last {
+                self.last_seq = Some(seq);
+                if self.state != State::Faulted {
+                    self.enter_fault(
+                        Fault::TickOrder {
+                            expected: last.wrapping_add(1),
+                            received: seq,
+                        },
+                        host,
+                        servo,
+                    );
+                }
+                self.send(&Reply::Status(self.status(seq)), host);
+                return;
+            }
+            let gap = seq - last - 1;
+            self.stats.missed_ticks = self.stats.missed_ticks.saturating_add(gap);
+            if self.moving() && gap > u32::from(self.config.watchdog_ticks) {
+                self.last_seq = Some(seq);
+                self.enter_fault(
+                    Fault::Watchdog {
+                        missed_ticks: gap.min(u32::from(u16::MAX)) as u16,
+                    },
+                    host,
+                    servo,
+                );
+                self.send(&Reply::Status(self.status(seq)), host);
+                return;
+            }
+        }
+        self.last_seq = Some(seq);
+        self.stats.ticks = self.stats.ticks.saturating_add(1);
+        if let Some(fb) = feedback {
+            if fb.iter().any(|x| !x.is_finite()) {
+                if self.state != State::Faulted {
+                    self.enter_fault(
+                        Fault::NonFinite {
+                            field: Field::Feedback,
+                        },
+                        host,
+                        servo,
+                    );
+                }
+            } else if !self.outputs_on {
+                // Power-up: the servos are limp; start from where the arm is.
+                let q = Joints::from_fn(|i, _| from_f32(fb.get(i).copied().unwrap_or(0.0)));
+                self.q_cmd = self.robot.clamp_to_limits(&q);
+            }
+        }
+        if self.state == State::Running {
+            self.control_step(host, servo);
+        }
+        self.send(&Reply::Status(self.status(seq)), host);
+    }
+
+    fn control_step(&mut self, host: &mut impl ByteSink, servo: &mut impl ByteSink) {
+        let (Some(loaded), Some(running)) = (&self.loaded, &mut self.running) else {
+            self.state = State::Idle;
+            return;
+        };
+        let mut config = ControlConfig::new(self.period);
+        config.speed_scale = running
+            .decel
+            .unwrap_or_else(|| from_f32(loaded.options.speed_scale));
+        let motion = running.approach.as_ref().unwrap_or(&loaded.motion);
+        let result: Result<ControlCommand<T>, ControlError> =
+            running.tracker.step(&self.robot, motion, &config);
+        let cmd = match result {
+            Ok(c) => c,
+            Err(_) => {
+                return self.enter_fault(
+                    Fault::NonFinite {
+                        field: Field::QCommand,
+                    },
+                    host,
+                    servo,
+                );
+            }
+        };
+        if cmd.q.iter().chain(cmd.qdot.iter()).any(|&x| !is_finite(x)) {
+            return self.enter_fault(
+                Fault::NonFinite {
+                    field: Field::QCommand,
+                },
+                host,
+                servo,
+            );
+        }
+        self.q_cmd = cmd.q;
+        self.qdot_cmd = cmd.qdot;
+        self.slowdown = cmd.slowdown;
+        self.sigma = cmd.sigma_min;
+        let finished_approach = cmd.done && running.approach.is_some();
+        let finished = cmd.done && running.approach.is_none();
+        if finished_approach {
+            running.approach = None;
+            running.tracker = Tracker::new(Self::tracker_kind(&loaded.options), self.q_cmd);
+        }
+        if let Some(d) = running.decel {
+            let step = self.period / from_f32(STOP_TIME);
+            let next = d - step;
+            if next <= from_f64(1e-3) {
+                running.decel = None;
+                self.state = State::Stopped;
+            } else {
+                running.decel = Some(next);
+            }
+        }
+        let (id, origin) = (loaded.id, loaded.origin);
+        self.emit(&cmd, servo, host);
+        if finished {
+            self.running = None;
+            self.loaded = None;
+            self.qdot_cmd = Joints::zeros();
+            self.state = if origin == Origin::Home {
+                State::Idle
+            } else {
+                State::Done
+            };
+            self.send(&Reply::Executed { id }, host);
+        }
+    }
+}

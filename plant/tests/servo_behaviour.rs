@@ -148,13 +148,16 @@ fn follows_slow_sine_on_every_joint_within_stated_error() {
     }
 }
 
+/// (joint, pulse in us, a companion joint's angle keeping the arm clear of the table).
+type Case = (usize, f64, Option<(usize, f64)>);
+
 #[test]
 fn never_passes_joint_or_speed_limits_when_commanded_beyond() {
     let base = [0.0, -0.5, 0.5, 0.0, 0.0];
     // (joint, far target, companion joint moves keeping the arm clear of the table).
     // Pulses at the ends of the servo range (500, 2500 us) ask for more than every limit
     // but joint 5's lower one (-1.64 rad against -2.0).
-    let cases: [(usize, f64, Option<(usize, f64)>); 10] = [
+    let cases: [Case; 10] = [
         (0, 2500.0, None),
         (0, 500.0, None),
         (1, 2500.0, Some((2, -1.4))),

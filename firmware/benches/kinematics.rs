@@ -3,7 +3,8 @@
 //! Groups put f32, f64 and I16F16 side by side: forward kinematics, the Jacobian, the
 //! Jacobian followed by the damped least-squares solve (the resolved-rate loop's work per
 //! period, with the workspace kept warm across iterations as the loop keeps it), and the
-//! analytic position IK (the feed-forward path). Inputs are converted to the scalar once,
+//! analytic position IK (the feed-forward path), and one whole control tick of the
+//! feed-forward tracker along the seed's circle. Inputs are converted to the scalar once,
 //! outside the timed closure, as the firmware does with its constants.
 //!
 //! `cargo bench -p lynx-firmware --bench kinematics` (about a minute).
@@ -14,11 +15,15 @@ use std::time::Duration;
 use criterion::{
     BenchmarkGroup, Criterion, criterion_group, criterion_main, measurement::WallTime,
 };
+use lynx_firmware::control::{ControlConfig, Tracker, TrackerKind};
 use lynx_firmware::fk::tool_pose;
 use lynx_firmware::ik::{self, IkConfig};
 use lynx_firmware::jacobian::{Twist, jacobian};
+use lynx_firmware::motion::{MotionSpec, Orientation};
+use lynx_firmware::preflight::{self, PreflightConfig};
 use lynx_firmware::robot::{Joints, Robot};
 use lynx_firmware::scalar::{Fixed, Real, from_f64};
+use lynx_firmware::trajectory::Motion;
 use lynx_firmware::twist::{self, SolverConfig, Workspace, forward};
 
 /// A mid-workspace configuration, well inside the limits and away from both singularities
@@ -80,10 +85,69 @@ fn position_ik<T: Real>(group: &mut BenchmarkGroup<'_, WallTime>, name: &str) {
     });
 }
 
+/// The seed's circle (section 4.5.2) in frame 0, z from the shoulder (d1 = 76.2 mm).
+fn seed_circle() -> MotionSpec {
+    MotionSpec::Circle {
+        center: [0.3, 0.0, 0.0762],
+        radius: 0.1,
+        u: [0.0, 0.0, 1.0],
+        v: [0.0, 1.0, 0.0],
+        omega: 2.0,
+        phase: 0.0,
+        duration: core::f32::consts::PI,
+        orientation: Orientation::LEVEL,
+    }
+}
+
+/// One `Tracker::step` of the feed-forward tracker (IK for q, the DLS solve for qdot) at
+/// 20 ms. The tracker walks the whole circle and starts over at its end, so the figure is
+/// the mean over every point of the path, with the workspace warm as in the firmware.
+fn control_tick<T: Real>(group: &mut BenchmarkGroup<'_, WallTime>, name: &str) {
+    let robot = Robot::<T>::lynx();
+    let period: T = from_f64(0.02);
+    let motion = match Motion::new(&seed_circle(), &robot, &Joints::zeros()) {
+        Ok(m) => m,
+        Err(e) => panic!("{name}: the seed's circle does not build: {e}"),
+    };
+    let plan = match preflight::run(
+        &robot,
+        &motion,
+        &Joints::zeros(),
+        &PreflightConfig {
+            period,
+            ..PreflightConfig::default()
+        },
+    ) {
+        Ok(p) => p,
+        Err(e) => panic!("{name}: the seed's circle fails preflight: {e}"),
+    };
+    let config = ControlConfig::new(period);
+    let start = Tracker::new(TrackerKind::FeedForward, plan.start);
+    // Fail loudly before timing anything if a tick of the circle errs.
+    let mut tracker = start;
+    loop {
+        match tracker.step(&robot, &motion, &config) {
+            Ok(c) if c.done => break,
+            Ok(_) => {}
+            Err(e) => panic!("{name}: a control tick fails: {e}"),
+        }
+    }
+    let mut tracker = start;
+    group.bench_function(name, |b| {
+        b.iter(|| {
+            let c = tracker.step(black_box(&robot), black_box(&motion), &config);
+            if matches!(c, Ok(ref c) if c.done) {
+                tracker = start;
+            }
+            c
+        })
+    });
+}
+
 type Entry = fn(&mut BenchmarkGroup<'_, WallTime>, &str);
 
 fn kinematics(c: &mut Criterion) {
-    let groups: [(&str, [Entry; 3]); 4] = [
+    let groups: [(&str, [Entry; 3]); 5] = [
         ("jacobian", [jac::<f32>, jac::<f64>, jac::<Fixed>]),
         (
             "jacobian_dls",
@@ -94,6 +158,14 @@ fn kinematics(c: &mut Criterion) {
             [position_ik::<f32>, position_ik::<f64>, position_ik::<Fixed>],
         ),
         ("fk", [fk::<f32>, fk::<f64>, fk::<Fixed>]),
+        (
+            "control_tick",
+            [
+                control_tick::<f32>,
+                control_tick::<f64>,
+                control_tick::<Fixed>,
+            ],
+        ),
     ];
     for (group_name, entries) in groups {
         let mut group = c.benchmark_group(group_name);

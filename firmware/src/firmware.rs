@@ -136,6 +136,8 @@ pub struct Firmware<T: Real> {
     state: State,
     q_cmd: Joints<T>,
     qdot_cmd: Joints<T>,
+    /// The joints last sent to the servos (the commanded ones led by the latency).
+    servo_q: Joints<T>,
     gripper: T,
     outputs_on: bool,
     loaded: Option<Loaded<T>>,
@@ -253,6 +255,7 @@ impl<T: Real> Firmware<T> {
             state: State::Idle,
             q_cmd: Joints::zeros(),
             qdot_cmd: Joints::zeros(),
+            servo_q: Joints::zeros(),
             gripper: T::zero(),
             outputs_on: false,
             loaded: None,
@@ -404,6 +407,7 @@ impl<T: Real> Firmware<T> {
     fn emit(
         &mut self,
         cmd: &ControlCommand<T>,
+        lead: T,
         servo: &mut impl ByteSink,
         host: &mut impl ByteSink,
     ) {
@@ -413,9 +417,26 @@ impl<T: Real> Firmware<T> {
         });
         let speeds = self.robot.max_speed;
         let mv = if cmd.step {
+            self.servo_q = cmd.q;
             self.servos.arm_move(&cmd.q, Some(&speeds), gripper)
         } else {
-            self.servos.arm_move(&cmd.q, None, gripper)
+            // Lead the servos' latency: the commanded joints extrapolated `lead` ahead, inside
+            // the limits; the extrapolation accelerates too, so the sent targets are kept
+            // within the speed limits.
+            let led = self.robot.clamp_to_limits(&(cmd.q + cmd.qdot * lead));
+            let target = if self.outputs_on {
+                let period = self.period;
+                let mut t = self.servo_q;
+                for ((x, &l), &v) in t.iter_mut().zip(led.iter()).zip(speeds.iter()) {
+                    let step = v * period;
+                    *x += (l - *x).clamp(-step, step);
+                }
+                t
+            } else {
+                led
+            };
+            self.servo_q = target;
+            self.servos.arm_move(&target, None, gripper)
         };
         match mv {
             Ok(mv) => {
@@ -485,6 +506,7 @@ impl<T: Real> Firmware<T> {
                     to_f32(r.tracker.tau())
                 }
             }),
+            approach: self.running.as_ref().is_some_and(|r| r.approach.is_some()),
             q_cmd: wire_joints(&self.q_cmd),
             qdot_cmd: wire_joints(&self.qdot_cmd),
             gripper: to_f32(self.gripper),
@@ -498,10 +520,16 @@ impl<T: Real> Firmware<T> {
     }
 
     fn preflight_config(&self, options: &LoadOptions) -> PreflightConfig<T> {
+        let stretch = if options.may_slow_down {
+            T::one() / ControlConfig::<T>::new(self.period).min_scale
+        } else {
+            T::one()
+        };
         PreflightConfig {
             period: self.period,
             limit_margin: from_f32(options.limit_margin),
             speed_scale: from_f32(options.speed_scale),
+            max_time_stretch: stretch,
             keep_out: self.config.keep_out.clone(),
             ..PreflightConfig::default()
         }
@@ -860,6 +888,10 @@ impl<T: Real> Firmware<T> {
         config.speed_scale = running
             .decel
             .unwrap_or_else(|| from_f32(loaded.options.speed_scale));
+        if !loaded.options.may_slow_down && running.decel.is_none() {
+            // On schedule: preflight checked the rates; no slowdown near singularities.
+            config.min_scale = T::one();
+        }
         let motion = running.approach.as_ref().unwrap_or(&loaded.motion);
         let result: Result<ControlCommand<T>, ControlError> =
             running.tracker.step(&self.robot, motion, &config);
@@ -905,7 +937,12 @@ impl<T: Real> Firmware<T> {
             }
         }
         let (id, origin) = (loaded.id, loaded.origin);
-        self.emit(&cmd, servo, host);
+        let lead = if running.approach.is_some() {
+            T::zero()
+        } else {
+            from_f32(loaded.options.lead)
+        };
+        self.emit(&cmd, lead, servo, host);
         if finished {
             self.running = None;
             self.loaded = None;

@@ -32,6 +32,10 @@ pub struct PreflightConfig<T: Real> {
     pub limit_margin: T,
     /// Time scale the motion will run at, in (0, 1]: joint rates are checked at this scale.
     pub speed_scale: T,
+    /// How much the tracker may stretch time to keep the speed limits (1 = not at all:
+    /// the motion must keep its schedule; 1 / the tracker's slowest time scale when the
+    /// motion may slow down).
+    pub max_time_stretch: T,
     /// Smallest singular value of J allowed along Cartesian motions (0 disables the check).
     pub min_sigma: T,
     /// Keep-out zones, frame 0 (m).
@@ -49,6 +53,7 @@ impl<T: Real> Default for PreflightConfig<T> {
             period: from_f64(0.02),
             limit_margin: T::zero(),
             speed_scale: T::one(),
+            max_time_stretch: T::one(),
             min_sigma: T::zero(),
             keep_out: KeepOut::default(),
             clearance: from_f64(0.02),
@@ -66,7 +71,8 @@ pub struct Plan<T: Real> {
     pub end: Joints<T>,
     /// Samples checked.
     pub samples: u32,
-    /// Largest joint rate over its limit, as a fraction (<= 1 when the check passed).
+    /// Largest joint rate over its limit at the planned schedule, as a fraction (> 1 only
+    /// when the motion may slow down: the tracker then stretches time by this much).
     pub peak_speed_ratio: T,
     /// Smallest singular value met (Cartesian motions; `None` for joint-space motions).
     pub min_sigma: Option<T>,
@@ -296,14 +302,14 @@ pub fn run<T: Real>(
                     }
                     // A rate exactly at the limit passes (the seed's roll of 5 rad/s on a
                     // 5 rad/s joint): 0.1 % is left for rounding.
-                    if ratio > from_f64::<T>(1.001) {
+                    if ratio > config.max_time_stretch * from_f64::<T>(1.001) {
                         return Err(PreflightFailure {
                             check: Check::SpeedLimit,
                             t: tf,
                             joint: Some(i as u8),
                             point: None,
                             value: to_f32(rate),
-                            limit: to_f32(robot.max_speed[i]),
+                            limit: to_f32(robot.max_speed[i] * config.max_time_stretch),
                         });
                     }
                 }

@@ -219,6 +219,7 @@ proptest! {
             seq,
             state: State::Running,
             t,
+            approach: seq % 2 == 0,
             q_cmd,
             qdot_cmd,
             gripper,

@@ -224,7 +224,18 @@ pub struct LoadOptions {
     pub speed_scale: f32,
     /// Gripper opening held during the motion (m).
     pub gripper: f32,
+    /// Servo latency to lead by (s, 0..=MAX_LEAD): the servo targets are the commanded
+    /// joints extrapolated this far ahead, so the arm arrives when the reference does.
+    pub lead: f32,
+    /// Whether the motion may run slower than planned: the trackers stretch time near
+    /// singularities and at speed limits. Preflight then accepts joint rates up to
+    /// 1 / (the slowest time scale) times the limits; without it, the motion must keep
+    /// its schedule within the limits.
+    pub may_slow_down: bool,
 }
+
+/// Longest servo latency a motion may lead by (s).
+pub const MAX_LEAD: f32 = 0.2;
 
 impl Default for LoadOptions {
     fn default() -> Self {
@@ -233,6 +244,8 @@ impl Default for LoadOptions {
             limit_margin: 0.0,
             speed_scale: 1.0,
             gripper: 0.0,
+            lead: 0.0,
+            may_slow_down: false,
         }
     }
 }
@@ -262,6 +275,8 @@ impl LoadOptions {
             Rule::AtMost,
             MAX_LIMIT_MARGIN,
         )?;
+        check(Field::Lead, None, self.lead, Rule::AtLeast, 0.0)?;
+        check(Field::Lead, None, self.lead, Rule::AtMost, MAX_LEAD)?;
         check(Field::SpeedScale, None, self.speed_scale, Rule::Above, 0.0)?;
         check(Field::SpeedScale, None, self.speed_scale, Rule::AtMost, 1.0)?;
         check(
@@ -448,6 +463,7 @@ pub enum Field {
     LimitMargin,
     SpeedScale,
     Gripper,
+    Lead,
     // Configuration.
     ControlPeriod,
     WatchdogTicks,
@@ -496,6 +512,7 @@ impl Field {
             Field::LimitMargin => "limit_margin",
             Field::SpeedScale => "speed_scale",
             Field::Gripper => "gripper",
+            Field::Lead => "lead",
             Field::ControlPeriod => "control_period_us",
             Field::WatchdogTicks => "watchdog_ticks",
             Field::FloorZ => "floor_z",
@@ -975,6 +992,8 @@ pub struct Status {
     pub state: State,
     /// Motion time (s), 0 when no motion runs.
     pub t: f32,
+    /// True while the arm is brought to the motion's start (before motion time runs).
+    pub approach: bool,
     /// Commanded joint angles (rad).
     pub q_cmd: [f32; JOINTS],
     /// Commanded joint rates (rad/s).
@@ -983,7 +1002,8 @@ pub struct Status {
     pub gripper: f32,
     /// Time-scale factor applied near singularities and limits (1 = full speed).
     pub slowdown: f32,
-    /// Conditioning of the Jacobian (sigma_min / sigma_max; 0 = singular, 1 = isotropic).
+    /// Smallest singular value of the 6x5 Jacobian at the command (mixed units, m and rad;
+    /// 0 = singular; ~0.06 typical for the Lynx), for Cartesian motions; 0 otherwise.
     pub conditioning: f32,
     /// The latched fault, if any.
     pub last_fault: Option<Fault>,
@@ -1071,7 +1091,7 @@ pub(crate) mod wire {
         );
 
     const TRACKER: usize = TAG + 2 * F32;
-    const LOAD_OPTIONS: usize = TRACKER + 3 * F32;
+    const LOAD_OPTIONS: usize = TRACKER + 4 * F32 + TAG;
     const KEEP_OUT: usize = TAG + F32 + TAG + MAX_KEEP_OUT_BOXES * 2 * VEC3;
     const CONFIGURATION: usize = U32 + U16 + KEEP_OUT;
     // crate::servo: channel u8, zero f32, ratio f32, direction i8 (one byte), two u16.
@@ -1099,6 +1119,7 @@ pub(crate) mod wire {
     const STATUS: usize = U32
         + TAG
         + F32
+        + TAG
         + JOINTS
         + JOINTS
         + 3 * F32

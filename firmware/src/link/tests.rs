@@ -162,6 +162,8 @@ fn requests() -> Vec<Request> {
             limit_margin: 0.05,
             speed_scale: 0.5,
             gripper: 0.01,
+            lead: 0.03,
+            may_slow_down: true,
         },
     });
     all.extend([
@@ -208,6 +210,7 @@ fn status() -> Status {
         seq: 42,
         state: State::Running,
         t: 0.5,
+        approach: false,
         q_cmd: [0.1, 0.2, 0.3, 0.4, 0.5],
         qdot_cmd: [-0.1, -0.2, -0.3, -0.4, -0.5],
         gripper: 0.02,
@@ -476,9 +479,9 @@ fn payload_len<M: serde::Serialize>(m: &M) -> usize {
 fn largest_messages_reach_exactly_the_stated_sizes() {
     assert_eq!(payload_len(&worst_request()), MAX_REQUEST_LEN);
     assert_eq!(payload_len(&worst_reply()), MAX_REPLY_LEN);
-    assert_eq!(MAX_REQUEST_LEN, 220);
-    assert_eq!(MAX_REPLY_LEN, 145);
-    assert_eq!(MAX_REQUEST_FRAME_LEN, 226);
+    assert_eq!(MAX_REQUEST_LEN, 225);
+    assert_eq!(MAX_REPLY_LEN, 146);
+    assert_eq!(MAX_REQUEST_FRAME_LEN, 231);
     assert_eq!(MAX_FRAME_LEN, MAX_REQUEST_FRAME_LEN);
 }
 

@@ -3,3 +3,4 @@
 pub mod board;
 pub mod kin;
 pub mod record;
+pub mod report;

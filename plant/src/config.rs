@@ -203,8 +203,19 @@ pub struct PlantConfig {
     pub gripper_start: f64,
     /// Gravity in the world frame (m/s^2).
     pub gravity: [f64; 3],
-    /// Solver iterations per step (rapier's `num_solver_iterations`).
+    /// Substeps per 1 ms step (rapier's `num_solver_iterations`). Each one rebuilds the
+    /// multibody's mass matrix and joint constraints, so the step costs about this many times
+    /// the work of one.
     pub solver_iterations: usize,
+    /// Gauss-Seidel sweeps per substep (rapier's `num_internal_pgs_iterations`): they converge
+    /// the coupled servo motors for a fraction of a substep's cost.
+    #[serde(default = "default_pgs_iterations")]
+    pub pgs_iterations: usize,
+}
+
+/// rapier's default.
+fn default_pgs_iterations() -> usize {
+    1
 }
 
 impl PlantConfig {
@@ -233,6 +244,7 @@ impl Default for PlantConfig {
             gripper_start: 0.0,
             gravity: [0.0, 0.0, -9.81],
             solver_iterations: 4,
+            pgs_iterations: default_pgs_iterations(),
         }
     }
 }

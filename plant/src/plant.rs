@@ -89,6 +89,9 @@ struct Dof {
     coord: usize,
 }
 
+/// A collider's world pose and bounding box at the current step.
+type Bounds = (rapier3d::math::Pose, Aabb);
+
 #[derive(Clone, Debug)]
 struct Part {
     name: String,
@@ -96,13 +99,72 @@ struct Part {
     body: Option<RigidBodyHandle>,
 }
 
-// Collision groups: the base may rest on its mount, the fingers may touch each other.
-const G_BASE: Group = Group::GROUP_1;
-const G_LINK: Group = Group::GROUP_2;
-const G_FINGER_L: Group = Group::GROUP_3;
-const G_FINGER_R: Group = Group::GROUP_4;
-const G_MOUNT: Group = Group::GROUP_5;
-const G_OBSTACLE: Group = Group::GROUP_6;
+/// The robot's links, one collision group each (in this order), so that pairs can be excluded.
+const ROBOT_LINKS: [&str; 8] = [
+    BASE_LINK,
+    "link1",
+    "link2",
+    "link3",
+    "link4",
+    "link5",
+    "finger_left",
+    "finger_right",
+];
+/// Group of any link the list above does not name: it collides with everything.
+const G_OTHER_LINK: Group = Group::GROUP_9;
+/// The pedestal and the table, on which the base rests.
+const G_MOUNT: Group = Group::GROUP_10;
+const G_OBSTACLE: Group = Group::GROUP_11;
+
+/// The fingers slide on one guide: their touching is the gripper closed, not a collision.
+const FINGERS: (&str, &str) = ("finger_left", "finger_right");
+
+/// Link pairs that no joint motion within the URDF's limits brings together, left out of the
+/// narrow phase: within rapier's 2 cm prediction distance they would otherwise feed the solver
+/// speculative contacts every substep, each an LU solve with the multibody's mass matrix.
+/// (Clearances still measure them.)
+///
+/// - base_link, link2: the upper arm turns about the shoulder axis 76.2 mm up; its lowest
+///   corner over q2 in [-1.2, 1.4] stays above 61 mm, over a hub 50 mm high (>= 11 mm).
+/// - link3, hand: joint 5 turns about x4 and the fingers slide along y4, so the hand's x4
+///   extent never changes: the palm starts 36 mm and the fingers 58 mm past joint 4, while the
+///   wrist servo box lies within 31.8 mm of joint 4's axis (>= 4.2 mm; >= 26 mm to a finger).
+/// - link4, fingers: the wrist bracket ends 37 mm past joint 4 (>= 21 mm).
+///
+/// `excluded_pairs_never_touch_over_the_joint_ranges` sweeps the ranges to guard this list.
+const APART: [(&str, &str); 6] = [
+    (BASE_LINK, "link2"),
+    ("link3", "link5"),
+    ("link3", "finger_left"),
+    ("link3", "finger_right"),
+    ("link4", "finger_left"),
+    ("link4", "finger_right"),
+];
+
+fn link_group(name: &str) -> Group {
+    ROBOT_LINKS
+        .iter()
+        .position(|l| *l == name)
+        .and_then(|i| Group::from_bits(1 << i))
+        .unwrap_or(G_OTHER_LINK)
+}
+
+/// Collision groups of a robot link: everything but the links it is kept apart from, its
+/// finger twin, and (for the base) the mount it stands on.
+fn link_groups(name: &str) -> InteractionGroups {
+    let mut filter = Group::ALL;
+    for (a, b) in APART.iter().chain(std::iter::once(&FINGERS)) {
+        if *a == name {
+            filter = filter.difference(link_group(b));
+        } else if *b == name {
+            filter = filter.difference(link_group(a));
+        }
+    }
+    if name == BASE_LINK {
+        filter = filter.difference(G_MOUNT);
+    }
+    groups(link_group(name), filter)
+}
 
 fn groups(member: Group, filter: Group) -> InteractionGroups {
     InteractionGroups::new(member, filter, InteractionTestMode::And)
@@ -131,7 +193,10 @@ pub struct Plant {
     robot_parts: Vec<Part>,
     env_parts: Vec<(Part, bool)>,
     names: HashMap<ColliderHandle, String>,
-    adjacent: HashSet<(String, String)>,
+    /// (robot part, environment part) index pairs whose clearance counts.
+    env_pairs: Vec<(usize, usize)>,
+    /// (robot part, robot part) index pairs of links not joined by a joint.
+    self_pairs: Vec<(usize, usize)>,
 }
 
 fn to_f64_pose(p: &rapier3d::math::Pose) -> Pose {
@@ -197,6 +262,7 @@ impl Plant {
             1.0,
             100.0,
         )?;
+        check_range("pgs_iterations", config.pgs_iterations as f64, 1.0, 100.0)?;
         let base_in_world = Pose::from_translation([0.0, 0.0, config.pedestal_height]);
         let options = UrdfLoaderOptions {
             make_roots_fixed: true,
@@ -251,7 +317,7 @@ impl Plant {
             .joints
             .iter()
             .map(|j| pair(&j.parent.link, &j.child.link))
-            .chain(std::iter::once(pair("finger_left", "finger_right")))
+            .chain(std::iter::once(pair(FINGERS.0, FINGERS.1)))
             .collect();
 
         let mut world = PhysicsWorld::new();
@@ -263,6 +329,7 @@ impl Plant {
         let ip = &mut world.integration_parameters;
         ip.dt = DT as f32;
         ip.num_solver_iterations = config.solver_iterations;
+        ip.num_internal_pgs_iterations = config.pgs_iterations;
         // A recycled pair keeps the distances of an older pose: contacts must be current.
         ip.contact_recycling = false;
 
@@ -278,12 +345,7 @@ impl Plant {
         let mut names = HashMap::new();
         for (link, name) in handles.links.iter().zip(link_names.iter()) {
             bodies.push((name.clone(), link.body));
-            let g = match name.as_str() {
-                BASE_LINK => groups(G_BASE, Group::ALL.difference(G_MOUNT)),
-                "finger_left" => groups(G_FINGER_L, Group::ALL.difference(G_FINGER_R)),
-                "finger_right" => groups(G_FINGER_R, Group::ALL.difference(G_FINGER_L)),
-                _ => groups(G_LINK, Group::ALL),
-            };
+            let g = link_groups(name);
             for c in &link.colliders {
                 if let Some(co) = world.colliders.get_mut(c.handle) {
                     co.set_collision_groups(g);
@@ -419,7 +481,7 @@ impl Plant {
         let mut add_env =
             |world: &mut PhysicsWorld, name: &str, builder: ColliderBuilder, mount: bool| {
                 let g = if mount {
-                    groups(G_MOUNT, Group::ALL.difference(G_BASE))
+                    groups(G_MOUNT, Group::ALL.difference(link_group(BASE_LINK)))
                 } else {
                     groups(G_OBSTACLE, Group::ALL)
                 };
@@ -520,6 +582,34 @@ impl Plant {
         }
         pulses[5] = cal.pulse_of_opening(config.gripper_start);
 
+        // The pairs clearances look at, worked out once: a query then hashes no names.
+        let env_pairs = robot_parts
+            .iter()
+            .enumerate()
+            .flat_map(|(i, rp)| {
+                env_parts
+                    .iter()
+                    .enumerate()
+                    .filter(move |(_, (_, mount))| !(*mount && rp.name == BASE_LINK))
+                    .map(move |(j, _)| (i, j))
+            })
+            .collect();
+        let adjacent = &adjacent;
+        let self_pairs = robot_parts
+            .iter()
+            .enumerate()
+            .flat_map(|(i, a)| {
+                robot_parts
+                    .iter()
+                    .enumerate()
+                    .skip(i + 1)
+                    .filter(move |(_, b)| {
+                        a.name != b.name && !adjacent.contains(&pair(&a.name, &b.name))
+                    })
+                    .map(move |(j, _)| (i, j))
+            })
+            .collect();
+
         let mut plant = Self {
             world,
             multibody,
@@ -542,7 +632,8 @@ impl Plant {
             robot_parts,
             env_parts,
             names,
-            adjacent,
+            env_pairs,
+            self_pairs,
         };
         plant.coords = plant.read_coords();
         Ok(plant)
@@ -848,61 +939,54 @@ impl Plant {
     /// current pose (parry3d, computed on request).
     ///
     /// Cost: one AABB per collider, then an exact distance only for pairs whose AABBs are
-    /// closer than the best distance found so far; about 10-30 us for the bare arm.
+    /// closer than the best distance found so far; a few us for the bare arm.
     pub fn clearances(&self) -> Clearances {
-        let robot: Vec<(&Part, rapier3d::math::Pose, Aabb)> = self
-            .robot_parts
-            .iter()
-            .filter_map(|p| {
-                let pose = self.part_pose(p)?;
-                let co = self.world.colliders.get(p.handle)?;
-                Some((p, pose, co.shape().compute_aabb(&pose)))
-            })
-            .collect();
-        let env: Vec<(&Part, bool, rapier3d::math::Pose, Aabb)> = self
-            .env_parts
-            .iter()
-            .filter_map(|(p, mount)| {
-                let pose = self.part_pose(p)?;
-                let co = self.world.colliders.get(p.handle)?;
-                Some((p, *mount, pose, co.shape().compute_aabb(&pose)))
-            })
-            .collect();
-
-        let mut best_env: Option<Clearance> = None;
-        for (rp, rpose, raabb) in &robot {
-            for (ep, mount, epose, eaabb) in &env {
-                if *mount && rp.name == BASE_LINK {
-                    continue;
-                }
-                self.closer(&mut best_env, rp, rpose, raabb, ep, epose, eaabb);
-            }
-        }
-        let mut best_self: Option<Clearance> = None;
-        for (i, (a, apose, aaabb)) in robot.iter().enumerate() {
-            for (b, bpose, baabb) in robot.iter().skip(i + 1) {
-                if a.name == b.name || self.adjacent.contains(&pair(&a.name, &b.name)) {
-                    continue;
-                }
-                self.closer(&mut best_self, a, apose, aaabb, b, bpose, baabb);
-            }
-        }
+        let bounds = |p: &Part| {
+            let pose = self.part_pose(p)?;
+            let co = self.world.colliders.get(p.handle)?;
+            Some((pose, co.shape().compute_aabb(&pose)))
+        };
+        let robot: Vec<_> = self.robot_parts.iter().map(bounds).collect();
+        let env: Vec<_> = self.env_parts.iter().map(|(p, _)| bounds(p)).collect();
         Clearances {
-            environment: best_env,
-            self_links: best_self,
+            environment: self.closest(&self.env_pairs, &robot, &env, |j| {
+                self.env_parts.get(j).map(|(p, _)| p)
+            }),
+            self_links: self.closest(&self.self_pairs, &robot, &robot, |j| {
+                self.robot_parts.get(j)
+            }),
         }
     }
 
-    #[allow(clippy::too_many_arguments)]
+    /// The closest of `pairs` (robot part index, other part index), from the parts' bounds.
+    fn closest<'a>(
+        &'a self,
+        pairs: &[(usize, usize)],
+        robot: &[Option<Bounds>],
+        others: &[Option<Bounds>],
+        other: impl Fn(usize) -> Option<&'a Part>,
+    ) -> Option<Clearance> {
+        let mut best = None;
+        for &(i, j) in pairs {
+            if let (Some(a), Some(Some(ab)), Some(b), Some(Some(bb))) = (
+                self.robot_parts.get(i),
+                robot.get(i),
+                other(j),
+                others.get(j),
+            ) {
+                self.closer(&mut best, a, ab, b, bb);
+            }
+        }
+        best
+    }
+
     fn closer(
         &self,
         best: &mut Option<Clearance>,
         a: &Part,
-        apose: &rapier3d::math::Pose,
-        aaabb: &Aabb,
+        (apose, aaabb): &Bounds,
         b: &Part,
-        bpose: &rapier3d::math::Pose,
-        baabb: &Aabb,
+        (bpose, baabb): &Bounds,
     ) {
         let gap = aabb_distance(aaabb, baabb);
         if best.as_ref().is_some_and(|c| gap >= c.distance) {
@@ -966,4 +1050,98 @@ fn read_limits(robot: &urdf_rs::Robot) -> Result<Limits, PlantError> {
     l.gripper_velocity = 2.0 * f.limit.velocity;
     l.gripper_effort = f.limit.effort;
     Ok(l)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Puts the joints at `q` (five angles, then each finger's travel) without stepping.
+    fn pose_joints(plant: &mut Plant, q: &[f64; DOFS]) {
+        let Some((mb, _)) = plant.world.multibody_joints.get_mut(plant.multibody) else {
+            panic!("multibody");
+        };
+        for (dof, target) in plant.dofs.iter().zip(q.iter()) {
+            let link = mb.link_mut(dof.link).expect("link");
+            let now = link.joint.coords()[dof.coord];
+            link.joint.apply_displacement(&[*target as f32 - now]);
+        }
+        mb.forward_kinematics(&plant.world.bodies, true);
+        mb.update_rigid_bodies(&mut plant.world.bodies, false);
+    }
+
+    fn steps(lo: f64, hi: f64, n: usize) -> impl Iterator<Item = f64> {
+        (0..n).map(move |i| lo + (hi - lo) * i as f64 / (n - 1) as f64)
+    }
+
+    #[test]
+    fn excluded_pairs_never_touch_over_the_joint_ranges() {
+        let config = PlantConfig {
+            table: None,
+            pedestal_height: 0.0,
+            ..PlantConfig::default()
+        };
+        let mut plant = Plant::new(&config).expect("plant");
+        let l = *plant.limits();
+        // base_link-link2 depends on q2 alone (the hub is round about joint 1); the hand
+        // pairs on q4, q5 and the fingers alone: this grid covers every pair's motion (a pair
+        // moved by q1 or q3 added to the list needs them in the grid too).
+        let mut closest = vec![f64::INFINITY; APART.len()];
+        for q2 in steps(l.lower[1], l.upper[1], 27) {
+            for q4 in steps(l.lower[3], l.upper[3], 37) {
+                for q5 in steps(l.lower[4], l.upper[4], 15) {
+                    for f in [0.0, 0.5 * l.gripper_max_opening] {
+                        pose_joints(&mut plant, &[0.0, q2, 0.0, q4, q5, f, f]);
+                        for (c, (a, b)) in closest.iter_mut().zip(APART.iter()) {
+                            for pa in plant.robot_parts.iter().filter(|p| p.name == *a) {
+                                for pb in plant.robot_parts.iter().filter(|p| p.name == *b) {
+                                    let (ca, cb) = (
+                                        &plant.world.colliders[pa.handle],
+                                        &plant.world.colliders[pb.handle],
+                                    );
+                                    let d = query::distance(
+                                        &plant.part_pose(pa).expect("pose"),
+                                        ca.shape(),
+                                        &plant.part_pose(pb).expect("pose"),
+                                        cb.shape(),
+                                    )
+                                    .expect("distance");
+                                    *c = c.min(f64::from(d.distance));
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        for ((a, b), c) in APART.iter().zip(closest.iter()) {
+            // The doc's bounds: 11 mm, 4.2 mm, 26 mm, 21 mm; the grid only overestimates them.
+            assert!(*c > 4e-3, "{a} and {b} come within {c} m");
+        }
+        let wrist = APART
+            .iter()
+            .position(|p| *p == ("link3", "link5"))
+            .and_then(|i| closest.get(i))
+            .expect("link3-link5 listed");
+        assert!((wrist - 4.2e-3).abs() < 1e-3, "link3-link5 bound {wrist}");
+    }
+
+    #[test]
+    fn excluded_pairs_are_filtered_and_others_are_not() {
+        let pair_tested = |a: &str, b: &str| link_groups(a).test(link_groups(b));
+        assert!(!pair_tested("link3", "link5"));
+        assert!(!pair_tested("link5", "link3"));
+        assert!(!pair_tested(BASE_LINK, "link2"));
+        assert!(!pair_tested("finger_left", "finger_right"));
+        assert!(!pair_tested("finger_right", "link4"));
+        // The gripper can reach the base and the forearm can reach the base.
+        assert!(pair_tested("link5", BASE_LINK));
+        assert!(pair_tested("finger_left", "link1"));
+        assert!(pair_tested("link3", BASE_LINK));
+        assert!(pair_tested("link2", "link5"));
+        let mount = groups(G_MOUNT, Group::ALL.difference(link_group(BASE_LINK)));
+        assert!(!link_groups(BASE_LINK).test(mount));
+        assert!(link_groups("link1").test(mount));
+        assert!(link_groups("unknown").test(link_groups("link3")));
+    }
 }

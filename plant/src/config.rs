@@ -213,9 +213,10 @@ pub struct PlantConfig {
     pub pgs_iterations: usize,
 }
 
-/// rapier's default.
+/// Two sweeps converge the coupled shoulder and elbow motors within two substeps as well as
+/// four substeps of one sweep did (the servo tests hold with either).
 fn default_pgs_iterations() -> usize {
-    1
+    2
 }
 
 impl PlantConfig {
@@ -243,7 +244,7 @@ impl Default for PlantConfig {
             start: [0.0; JOINTS],
             gripper_start: 0.0,
             gravity: [0.0, 0.0, -9.81],
-            solver_iterations: 4,
+            solver_iterations: 2,
             pgs_iterations: default_pgs_iterations(),
         }
     }

@@ -618,10 +618,6 @@ fn time_range(samples: &[Sample]) -> Range<f64> {
     }
 }
 
-fn run_bounds(runs: &[Vec<Vec<(f64, f64)>>]) -> Option<(f64, f64)> {
-    finite_bounds(runs.iter().flatten().flatten().map(|p| p.1))
-}
-
 /// Draws one legend column in `strip` (pixel coordinates): colour or style, then label.
 fn draw_legend_strip<DB: DrawingBackend>(
     strip: &DrawingArea<DB, Shift>,
@@ -725,8 +721,8 @@ where
                 drawn.push((runs, style, c.dashed));
             }
         }
-        let all: Vec<_> = drawn.iter().map(|d| d.0.clone()).collect();
-        let yr = padded(run_bounds(&all), 0.05, 1.0);
+        let values = drawn.iter().flat_map(|d| d.0.iter().flatten().map(|p| p.1));
+        let yr = padded(finite_bounds(values), 0.05, 1.0);
         let mut chart = ChartBuilder::on(panel)
             .caption(caption, font(LABEL_PX + 1))
             .margin(MARGIN_PX)
@@ -783,7 +779,8 @@ impl Trace {
     /// Every figure here is >= 0: the axis starts at 0 so sizes compare, and the top
     /// ~40% is left free for the legend.
     fn range(&self) -> Range<f64> {
-        let top = run_bounds(std::slice::from_ref(&self.runs)).map_or(self.min_top, |b| b.1);
+        let values = self.runs.iter().flatten().map(|p| p.1);
+        let top = finite_bounds(values).map_or(self.min_top, |b| b.1);
         0.0..(top.max(self.min_top) * 1.6)
     }
 }
@@ -995,6 +992,34 @@ fn verdict(s: &Summary) -> &'static str {
     if s.passed { "PASS" } else { "FAIL" }
 }
 
+/// The notes of a run, then its preflight refusal and fault unless a note already says them.
+fn remarks(s: &Summary) -> Vec<String> {
+    let mut out = s.notes.clone();
+    let extra = [("preflight", &s.preflight), ("fault", &s.fault)];
+    for (what, text) in extra {
+        if let Some(t) = text
+            && !s.notes.iter().any(|n| n.contains(t.as_str()))
+        {
+            out.push(format!("{what}: {t}"));
+        }
+    }
+    out
+}
+
+/// One line of suite totals for the end of the CLI's output, e.g.
+/// `20 scenarios: 19 passed, 1 failed; simulated 84.20 s in 41.30 s wall time`.
+pub fn summary_totals(summaries: &[Summary]) -> String {
+    let t = totals(summaries);
+    format!(
+        "{} scenarios: {} passed, {} failed; simulated {:.2} s in {:.2} s wall time",
+        summaries.len(),
+        t.passed,
+        t.failed,
+        t.sim_time,
+        t.wall_time
+    )
+}
+
 struct Totals {
     passed: usize,
     failed: usize,
@@ -1067,8 +1092,8 @@ fn index_markdown(dir: &Path, summaries: &[Summary], generated: &str) -> String 
             "-".to_owned()
         };
         let mut title = escape_md(&s.title);
-        for n in &s.notes {
-            let _ = write!(title, "<br>{}", escape_md(n));
+        for n in remarks(s) {
+            let _ = write!(title, "<br>{}", escape_md(&n));
         }
         let _ = writeln!(
             md,
@@ -1137,8 +1162,7 @@ fn index_html(dir: &Path, summaries: &[Summary], generated: &str) -> String {
         } else {
             "-".to_owned()
         };
-        let notes: String = s
-            .notes
+        let notes: String = remarks(s)
             .iter()
             .map(|n| format!("<div class=\"notes\">{}</div>", escape_html(n)))
             .collect();

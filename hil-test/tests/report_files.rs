@@ -403,3 +403,31 @@ fn writing_a_run_of_500_samples_stays_within_the_suite_budget() {
     // optimised; this bound leaves room for an unoptimised build on a busy machine.
     assert!(elapsed.as_secs_f64() < 10.0, "{elapsed:?}");
 }
+
+#[test]
+fn summary_totals_count_verdicts_and_add_times() {
+    let summaries = vec![
+        summary("a", "a", true),
+        summary("b", "b", false),
+        summary("c", "c", true),
+    ];
+    assert_eq!(
+        lynx_hil::report::summary_totals(&summaries),
+        "3 scenarios: 2 passed, 1 failed; simulated 18.00 s in 2.25 s wall time"
+    );
+}
+
+#[test]
+fn index_shows_a_preflight_refusal_not_already_in_the_notes() {
+    let tmp = TempDir::new("preflight");
+    let mut s = summary("circle_psi", "Orientation circle", true);
+    s.actual = Outcome::PreflightReject;
+    s.expected = Outcome::PreflightReject;
+    s.preflight = Some("q5 = 1.62 rad exceeds its upper limit 1.5 rad at t = 0.30 s".into());
+    write_index(&tmp.0, &[s]).unwrap();
+    let html = fs::read_to_string(tmp.0.join("index.html")).unwrap();
+    assert!(html.contains(
+        "<div class=\"notes\">preflight: q5 = 1.62 rad exceeds its upper limit 1.5 rad at t = 0.30 s</div>"
+    ));
+    assert!(html.contains("<td>preflight_reject</td><td>preflight_reject</td>"));
+}

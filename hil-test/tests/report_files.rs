@@ -9,7 +9,7 @@ use std::time::{Instant, SystemTime, UNIX_EPOCH};
 
 use lynx_hil::record::{Outcome, RunRecord, Sample, Summary};
 use lynx_hil::report::{
-    INDEX_MD, draw_path, summary_table, timeseries_header, write_index, write_run,
+    INDEX_MD, MAX_PLOT_POINTS, draw_path, summary_table, timeseries_header, write_index, write_run,
 };
 use plotters::prelude::*;
 
@@ -430,4 +430,36 @@ fn index_shows_a_preflight_refusal_not_already_in_the_notes() {
         "<div class=\"notes\">preflight: q5 = 1.62 rad exceeds its upper limit 1.5 rad at t = 0.30 s</div>"
     ));
     assert!(html.contains("<td>preflight_reject</td><td>preflight_reject</td>"));
+}
+
+#[test]
+fn long_runs_are_thinned_for_drawing_but_kept_whole_in_the_csv() {
+    let tmp = TempDir::new("long");
+    let start = Instant::now();
+    write_run(&tmp.0, &circle_record("long", 5000, 0.0)).unwrap();
+    eprintln!(
+        "write_run, 5000 samples: {:.0} ms",
+        start.elapsed().as_secs_f64() * 1e3
+    );
+    let run = tmp.0.join("long");
+    let csv = fs::read_to_string(run.join("timeseries.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 5001);
+    for plot in ["path.svg", "joints.svg", "error.svg"] {
+        let svg = fs::read_to_string(run.join(plot)).unwrap();
+        let counts: Vec<usize> = svg
+            .split("points=\"")
+            .skip(1)
+            .map(|rest| rest.split('"').next().unwrap().split_whitespace().count())
+            .collect();
+        let most = counts.iter().copied().max().unwrap();
+        assert!(
+            most <= MAX_PLOT_POINTS + 2,
+            "{plot}: a curve of {most} points"
+        );
+        // Thinned, not starved: the longest curve keeps most of its budget.
+        assert!(
+            most >= MAX_PLOT_POINTS / 2,
+            "{plot}: longest curve {most} points"
+        );
+    }
 }

@@ -83,19 +83,25 @@ pub fn atan2<T: Real>(y: T, x: T) -> T {
 
 /// Square root, zero for negative (or NaN) input, evaluated on a rescaled argument when the
 /// input is large so that fixed-point implementations stay in range.
+#[inline]
 pub fn sqrt<T: Real>(x: T) -> T {
     // Written as a negated comparison so that a NaN also yields zero.
     if !(x > T::zero()) {
         return T::zero();
     }
-    let big: T = from_f64(256.0);
-    if x > big {
-        // sqrt(x) = 16 sqrt(x / 256): keeps the library's argument small.
-        let sixteen: T = from_f64(16.0);
-        sixteen * sqrt(x / big)
+    if x > from_f64(256.0) {
+        sqrt_large(x)
     } else {
         x.sqrt()
     }
+}
+
+/// The rescaled branch of [`sqrt`], kept out of line so that the common one inlines.
+#[cold]
+fn sqrt_large<T: Real>(x: T) -> T {
+    // sqrt(x) = 16 sqrt(x / 256): keeps the library's argument small.
+    let sixteen: T = from_f64(16.0);
+    sixteen * sqrt(x / from_f64::<T>(256.0))
 }
 
 /// `sqrt(a^2 + b^2)` without overflowing the intermediate squares in fixed point.

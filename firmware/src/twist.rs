@@ -19,16 +19,16 @@
 )]
 #![allow(
     clippy::indexing_slicing,
-    reason = "static nalgebra matrices indexed by constants or by loops over their own dimensions: cannot panic"
+    reason = "static nalgebra matrices and fixed-size arrays indexed by constants or by loops over their own dimensions: cannot panic"
 )]
 
 use core::fmt;
 
-use nalgebra::{Cholesky, Const, SMatrix, SVector};
+use nalgebra::{Cholesky, RealField, SMatrix, SVector};
 
 use crate::jacobian::{Jacobian, Twist};
 use crate::robot::{JOINTS, Joints};
-use crate::scalar::{Real, from_f64, is_finite, sqrt};
+use crate::scalar::{Real, from_f64, is_finite, sqrt, to_f64};
 
 /// xi = J qdot: the tool twist (v, omega) in frame 0 produced by joint rates `qdot`.
 pub fn forward<T: Real>(j: &Jacobian<T>, qdot: &Joints<T>) -> Twist<T> {
@@ -177,8 +177,10 @@ impl fmt::Display for SolveError {
 /// eigenvalue, which warm-starts the next inverse iteration.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Workspace<T: Real> {
-    joint_space: Joints<T>,
-    task_space: SVector<T, 6>,
+    // Unit vectors (start vectors or results of `normalize`): the next iteration starts
+    // from them as they are.
+    joint_space: [T; JOINTS],
+    task_space: [T; 6],
 }
 
 impl<T: Real> Default for Workspace<T> {
@@ -196,51 +198,268 @@ impl<T: Real> Workspace<T> {
         let n5 = libm::sqrt(v.iter().take(5).map(|x| x * x).sum::<f64>());
         let n6 = libm::sqrt(v.iter().map(|x| x * x).sum::<f64>());
         Workspace {
-            joint_space: Joints::from_fn(|i, _| from_f64(v.get(i).copied().unwrap_or(0.0) / n5)),
-            task_space: SVector::from_fn(|i, _| from_f64(v.get(i).copied().unwrap_or(0.0) / n6)),
+            joint_space: core::array::from_fn(|i| from_f64(v[i] / n5)),
+            task_space: core::array::from_fn(|i| from_f64(v[i] / n6)),
         }
     }
 }
 
-fn normalize<T: Real, const N: usize>(v: &SVector<T, N>) -> Option<SVector<T, N>> {
-    // Scale by the largest entry first: keeps the squares in range in fixed point.
-    let m = v.amax();
+/// Whether the scalar has floating-point range. The unshifted inverse iteration grows its
+/// iterate by up to 1/sigma^2 per solve, and an L D L^T factor holds ratios up to
+/// 1/sqrt(pivot): floats hold both for any matrix a factor exists for, I16F16 (largest
+/// value 32768) not below sigma ~ 0.006, so fixed point keeps to the shifted matrix and
+/// L L^T. Constant per type: the branch folds away.
+fn wide_range<T: Real>() -> bool {
+    <T as RealField>::max_value().is_some_and(|m| to_f64(m) > 1e30)
+}
+
+fn dot<T: Real, const N: usize>(a: &[T; N], b: &[T; N]) -> T {
+    a.iter().zip(b).fold(T::zero(), |acc, (&x, &y)| acc + x * y)
+}
+
+fn amax<T: Real, const N: usize>(v: &[T; N]) -> T {
+    v.iter().fold(T::zero(), |m, &x| m.max(x.abs()))
+}
+
+/// The unit vector along `v`, or `None` for a zero (or non-finite) one.
+fn normalize<T: Real, const N: usize>(v: &[T; N]) -> Option<[T; N]> {
+    // Scale by the largest entry first: keeps the squares in range in fixed point (the
+    // element-wise division keeps full precision there where a reciprocal of a large m
+    // would not).
+    let m = amax(v);
     if !(m > T::zero()) {
         return None;
     }
-    let s = v / m;
-    let n = sqrt(s.norm_squared());
+    let s = v.map(|x| x / m);
+    let n = sqrt(dot(&s, &s));
     if !(n > T::zero()) {
         return None;
     }
-    Some(s / n)
+    // n is in [1, sqrt(N)]: its reciprocal is exact enough in every scalar.
+    let r = T::one() / n;
+    Some(s.map(|x| x * r))
+}
+
+/// A Cholesky factor L L^T = a + shift I of a symmetric N x N matrix, on plain arrays: the
+/// fixed-point path (and the floating-point fallback), where square-root pivots keep every
+/// entry of L within sqrt(a_ii).
+struct Factor<T, const N: usize> {
+    /// Row-major lower triangle: `l[i][k]` for k <= i; above the diagonal zero.
+    l: [[T; N]; N],
+    /// 1 / l[i][i]: the substitutions then multiply instead of dividing.
+    inv_diag: [T; N],
+}
+
+#[allow(
+    clippy::needless_range_loop,
+    reason = "triangular loops: the index bounds are the algorithm"
+)]
+impl<T: Real, const N: usize> Factor<T, N> {
+    /// `None` where a pivot is not positive (as nalgebra's `Cholesky::new`).
+    fn new(a: &[[T; N]; N], shift: T) -> Option<Self> {
+        let mut l = [[T::zero(); N]; N];
+        let mut inv_diag = [T::zero(); N];
+        for j in 0..N {
+            let mut d = a[j][j] + shift;
+            for k in 0..j {
+                d -= l[j][k] * l[j][k];
+            }
+            if !(d > T::zero()) {
+                return None;
+            }
+            let ljj = sqrt(d);
+            // sqrt of a positive pivot: >= 1/256 in I16F16, so the reciprocal is in range.
+            let r = T::one() / ljj;
+            l[j][j] = ljj;
+            inv_diag[j] = r;
+            for i in j + 1..N {
+                let mut x = a[i][j];
+                for k in 0..j {
+                    x -= l[i][k] * l[j][k];
+                }
+                l[i][j] = x * r;
+            }
+        }
+        Some(Factor { l, inv_diag })
+    }
+
+    /// x <- (L L^T)^-1 x: forward, then back substitution.
+    fn solve_mut(&self, x: &mut [T; N]) {
+        for i in 0..N {
+            let mut s = x[i];
+            for k in 0..i {
+                s -= self.l[i][k] * x[k];
+            }
+            x[i] = s * self.inv_diag[i];
+        }
+        for i in (0..N).rev() {
+            let mut s = x[i];
+            for k in i + 1..N {
+                s -= self.l[k][i] * x[k];
+            }
+            x[i] = s * self.inv_diag[i];
+        }
+    }
+}
+
+/// L D L^T = a of a symmetric positive definite matrix, L unit lower triangular: the
+/// floating-point path. One division per pivot and no square root, so the chain of
+/// dependent operations through the factorisation is short.
+struct Ldl<T, const N: usize> {
+    /// Row-major strict lower triangle of L; the unit diagonal and the upper part are zero.
+    l: [[T; N]; N],
+    /// 1 / D.
+    inv_d: [T; N],
+}
+
+#[allow(
+    clippy::needless_range_loop,
+    reason = "triangular loops: the index bounds are the algorithm"
+)]
+impl<T: Real, const N: usize> Ldl<T, N> {
+    /// `None` where a pivot is not positive (the matrix is not numerically positive definite).
+    fn new(a: &[[T; N]; N], shift: T) -> Option<Self> {
+        let mut l = [[T::zero(); N]; N];
+        let mut d = [T::zero(); N];
+        let mut inv_d = [T::zero(); N];
+        for j in 0..N {
+            // Row j of L times D.
+            let mut w = [T::zero(); N];
+            for k in 0..j {
+                w[k] = l[j][k] * d[k];
+            }
+            let mut dj = a[j][j] + shift;
+            for k in 0..j {
+                dj -= l[j][k] * w[k];
+            }
+            if !(dj > T::zero()) {
+                return None;
+            }
+            let r = T::one() / dj;
+            d[j] = dj;
+            inv_d[j] = r;
+            for i in j + 1..N {
+                let mut x = a[i][j];
+                for k in 0..j {
+                    x -= l[i][k] * w[k];
+                }
+                l[i][j] = x * r;
+            }
+        }
+        Some(Ldl { l, inv_d })
+    }
+
+    /// x <- (L D L^T)^-1 x and y <- (L D L^T)^-1 y together: two independent chains of
+    /// substitutions interleaved, so each fills the other's latency.
+    fn solve2_mut(&self, x: &mut [T; N], y: &mut [T; N]) {
+        for i in 0..N {
+            let (mut s, mut t) = (x[i], y[i]);
+            for k in 0..i {
+                s -= self.l[i][k] * x[k];
+                t -= self.l[i][k] * y[k];
+            }
+            x[i] = s;
+            y[i] = t;
+        }
+        for i in 0..N {
+            x[i] *= self.inv_d[i];
+            y[i] *= self.inv_d[i];
+        }
+        for i in (0..N).rev() {
+            let (mut s, mut t) = (x[i], y[i]);
+            for k in i + 1..N {
+                s -= self.l[k][i] * x[k];
+                t -= self.l[k][i] * y[k];
+            }
+            x[i] = s;
+            y[i] = t;
+        }
+    }
+
+    /// x <- (L D L^T)^-1 x.
+    fn solve_mut(&self, x: &mut [T; N]) {
+        for i in 0..N {
+            let mut s = x[i];
+            for k in 0..i {
+                s -= self.l[i][k] * x[k];
+            }
+            x[i] = s;
+        }
+        for i in 0..N {
+            x[i] *= self.inv_d[i];
+        }
+        for i in (0..N).rev() {
+            let mut s = x[i];
+            for k in i + 1..N {
+                s -= self.l[k][i] * x[k];
+            }
+            x[i] = s;
+        }
+    }
+
+    /// Inverse iteration for the smallest eigenvalue from the unit vector `v`, with the
+    /// solve of `rhs` riding along the first step. Returns the Rayleigh quotient and
+    /// a^-1 rhs; `None`, leaving `v` alone, if an iterate left the scalar's range.
+    fn smallest_eigenvalue_and_solve(
+        &self,
+        iterations: usize,
+        v: &mut [T; N],
+        rhs: &[T; N],
+    ) -> Option<(T, [T; N])> {
+        // y = a^-1 x with x a unit vector, throughout.
+        let mut x = *v;
+        let mut y = *v;
+        let mut u = *rhs;
+        self.solve2_mut(&mut y, &mut u);
+        for _ in 1..iterations.max(1) {
+            // The next step solves with y as it is and scales afterwards (the solve is
+            // linear): the norm's square root and division run beside the substitutions.
+            let yy = dot(&y, &y);
+            if !(yy > T::zero() && is_finite(yy)) {
+                return None;
+            }
+            let r = T::one() / sqrt(yy);
+            let mut z = y;
+            self.solve_mut(&mut z);
+            x = y.map(|e| e * r);
+            y = z.map(|e| e * r);
+        }
+        let yy = dot(&y, &y);
+        if !(yy > T::zero() && is_finite(yy)) {
+            return None;
+        }
+        // The Rayleigh quotient of y for free: a y = x, so y^T a y / y^T y = x^T y / y^T y.
+        let rq = dot(&x, &y) / yy;
+        let r = T::one() / sqrt(yy);
+        *v = y.map(|e| e * r);
+        Some((if rq > T::zero() { rq } else { T::zero() }, u))
+    }
 }
 
 /// Smallest eigenvalue of the symmetric positive semi-definite `a`, by inverse iteration
 /// on `a + shift I` (the shift keeps the solves bounded; eigenvectors do not change).
 /// Updates the warm-start vector. Returns the Rayleigh quotient v^T a v.
-fn smallest_eigenvalue<T: Real, const N: usize>(
-    a: &SMatrix<T, N, N>,
+fn smallest_eigenvalue_shifted<T: Real, const N: usize>(
+    a: &[[T; N]; N],
     shift: T,
     iterations: usize,
-    v: &mut SVector<T, N>,
+    v: &mut [T; N],
 ) -> T {
-    let shifted: SMatrix<T, N, N> = a + SMatrix::<T, N, N>::identity() * shift;
-    let Some(chol) = Cholesky::<T, Const<N>>::new(shifted) else {
+    let Some(f) = Factor::new(a, shift) else {
         return T::zero();
     };
-    let mut x: SVector<T, N> =
-        normalize(v).unwrap_or_else(|| SVector::repeat(T::one()) / sqrt(from_f64::<T>(N as f64)));
+    let mut x = *v;
     for _ in 0..iterations.max(1) {
         let mut y = x;
-        chol.solve_mut(&mut y);
+        f.solve_mut(&mut y);
         match normalize(&y) {
             Some(n) => x = n,
             None => break,
         }
     }
     *v = x;
-    let rq = (x.transpose() * a * x)[(0, 0)];
+    let ax: [T; N] = core::array::from_fn(|i| dot(&a[i], &x));
+    let rq = dot(&x, &ax);
     if rq > T::zero() { rq } else { T::zero() }
 }
 
@@ -270,14 +489,82 @@ fn shift_for<T: Real>(damping: &Damping<T>) -> T {
     }
 }
 
-fn refuse_singular<T: Real>(config: &SolverConfig<T>, sigma2: T) -> Result<(), SolveError> {
+/// sigma and lambda from the smallest eigenvalue; refuses a singular undamped solve.
+fn sigma_and_damping<T: Real>(config: &SolverConfig<T>, sigma2: T) -> Result<(T, T), SolveError> {
     let sigma = sqrt(sigma2);
     if matches!(config.damping, Damping::None) && sigma < config.singular_tolerance {
         return Err(SolveError::Singular {
-            sigma_min: crate::scalar::to_f64(sigma),
+            sigma_min: to_f64(sigma),
         });
     }
-    Ok(())
+    Ok((sigma, damping_for(&config.damping, sigma)))
+}
+
+/// The smallest singular value of the task (the square root of the normal matrix `a`'s
+/// smallest eigenvalue), the damping it calls for, and u = (a + lambda^2 I)^-1 rhs.
+///
+/// In floating point, away from singularities (the control loop's usual case), one
+/// factorisation serves both: the inverse iteration runs on the factor of `a` itself, and
+/// the undamped solve rides along with it. The shifted matrix is factored where that
+/// factor does not exist, and in fixed point (see [`wide_range`]); a second factorisation
+/// follows only when the damping is not zero.
+fn conditioned_solve<T: Real, const N: usize>(
+    a: &[[T; N]; N],
+    rhs: &[T; N],
+    config: &SolverConfig<T>,
+    v: &mut [T; N],
+) -> Result<(T, T, [T; N]), SolveError> {
+    if wide_range::<T>()
+        && let Some(f) = Ldl::new(a, T::zero())
+        && let Some((sigma2, u)) = f.smallest_eigenvalue_and_solve(config.iterations, v, rhs)
+    {
+        let (sigma, lambda) = sigma_and_damping(config, sigma2)?;
+        let lambda2 = lambda * lambda;
+        if !(lambda2 > T::zero()) {
+            return Ok((sigma, lambda, u));
+        }
+        let mut u = *rhs;
+        Ldl::new(a, lambda2)
+            .ok_or(SolveError::Singular {
+                sigma_min: to_f64(sigma),
+            })?
+            .solve_mut(&mut u);
+        return Ok((sigma, lambda, u));
+    }
+    let sigma2 = smallest_eigenvalue_shifted(a, shift_for(&config.damping), config.iterations, v);
+    let (sigma, lambda) = sigma_and_damping(config, sigma2)?;
+    let mut u = *rhs;
+    Factor::new(a, lambda * lambda)
+        .ok_or(SolveError::Singular {
+            sigma_min: to_f64(sigma),
+        })?
+        .solve_mut(&mut u);
+    Ok((sigma, lambda, u))
+}
+
+/// Every input finite, or the first one that is not.
+fn check_finite<T: Real>(xi: &[T; 6], cols: &[[T; 6]; JOINTS]) -> Result<(), SolveError> {
+    // x * 0 is zero for every finite x and NaN for NaN and the infinities: one branch-free
+    // screen, summed per row (independent chains the compiler vectorises); the index is
+    // looked for only when something is wrong. Fixed point is always finite: all zeros.
+    let zero = T::zero();
+    let screen = cols.iter().fold(xi.map(|x| x * zero), |acc, c| {
+        core::array::from_fn(|r| acc[r] + c[r] * zero)
+    });
+    if screen.iter().all(|&s| s == zero) {
+        return Ok(());
+    }
+    if let Some(index) = xi.iter().position(|&x| !is_finite(x)) {
+        return Err(SolveError::NotFinite { field: "xi", index });
+    }
+    // Column-major, as `Jacobian::iter` numbers the entries.
+    match cols.iter().flatten().position(|&x| !is_finite(x)) {
+        Some(index) => Err(SolveError::NotFinite {
+            field: "jacobian",
+            index,
+        }),
+        None => Ok(()),
+    }
 }
 
 /// Solves J qdot ~= xi in the weighted least-squares sense (damped per `config`).
@@ -287,20 +574,12 @@ pub fn solve<T: Real>(
     config: &SolverConfig<T>,
     ws: &mut Workspace<T>,
 ) -> Result<Solution<T>, SolveError> {
-    for (index, &x) in xi.iter().enumerate() {
-        if !is_finite(x) {
-            return Err(SolveError::NotFinite { field: "xi", index });
-        }
-    }
-    for (index, &x) in j.iter().enumerate() {
-        if !is_finite(x) {
-            return Err(SolveError::NotFinite {
-                field: "jacobian",
-                index,
-            });
-        }
-    }
-    let w = match config.weights {
+    // Column-major storage: `cols[c]` is column c of J.
+    let cols: &[[T; 6]; JOINTS] = &j.data.0;
+    let [x] = xi.data.0;
+    check_finite(&x, cols)?;
+    // W^1/2 J and W^1/2 xi; without weights they are J and xi (no square roots of ones).
+    let (sw, active) = match &config.weights {
         Some(w) => {
             for (index, &x) in w.iter().enumerate() {
                 if !is_finite(x) {
@@ -312,60 +591,88 @@ pub fn solve<T: Real>(
                 if x < T::zero() {
                     return Err(SolveError::NegativeWeight {
                         index,
-                        value: crate::scalar::to_f64(x),
+                        value: to_f64(x),
                     });
                 }
             }
-            w
+            let [w] = w.data.0;
+            (
+                Some(w.map(sqrt)),
+                w.iter().filter(|&&x| x > T::zero()).count(),
+            )
         }
-        None => SVector::repeat(T::one()),
+        None => (None, 6),
     };
-    let active = w.iter().filter(|&&x| x > T::zero()).count();
-    let sw = w.map(sqrt);
-    // W^1/2 J and W^1/2 xi.
-    let jw = Jacobian::from_fn(|r, c| sw[r] * j[(r, c)]);
-    let xw = xi.component_mul(&sw);
-    let shift = shift_for(&config.damping);
+    let (jw, xw) = match &sw {
+        Some(sw) => (
+            cols.map(|c| core::array::from_fn(|r| sw[r] * c[r])),
+            core::array::from_fn(|r| sw[r] * x[r]),
+        ),
+        None => (*cols, x),
+    };
 
-    let (qdot, sigma2, lambda) = if active >= JOINTS {
-        // Joint-space normal equations: (Jw^T Jw + lambda^2 I) qdot = Jw^T xw.
-        let a = jw.transpose() * jw;
-        let sigma2 = smallest_eigenvalue(&a, shift, config.iterations, &mut ws.joint_space);
-        let lambda = damping_for(&config.damping, sqrt(sigma2));
-        let m = a + SMatrix::<T, 5, 5>::identity() * (lambda * lambda);
-        let b = jw.transpose() * xw;
-        refuse_singular(config, sigma2)?;
-        let chol = Cholesky::new(m).ok_or(SolveError::Singular {
-            sigma_min: crate::scalar::to_f64(sqrt(sigma2)),
-        })?;
-        (chol.solve(&b), sigma2, lambda)
+    let (qdot, sigma, lambda): ([T; JOINTS], T, T) = if active >= JOINTS {
+        // Joint-space normal equations: (Jw^T Jw + lambda^2 I) qdot = Jw^T xw. J^T J is
+        // symmetric: 15 dot products, mirrored.
+        let mut a = [[T::zero(); JOINTS]; JOINTS];
+        for r in 0..JOINTS {
+            for c in r..JOINTS {
+                let d = dot(&jw[r], &jw[c]);
+                a[r][c] = d;
+                a[c][r] = d;
+            }
+        }
+        let b = jw.map(|c| dot(&c, &xw));
+        let (sigma, lambda, q) = conditioned_solve(&a, &b, config, &mut ws.joint_space)?;
+        (q, sigma, lambda)
     } else {
         // Under-determined task: minimum-norm form qdot = Jw^T (Jw Jw^T + lambda^2 I)^-1 xw,
         // with the unweighted rows decoupled by a diagonal entry larger than any eigenvalue.
-        let mut a = jw * jw.transpose();
-        let big = a.trace() + T::one();
-        for i in 0..6 {
-            if !(w[i] > T::zero()) {
-                a[(i, i)] = big;
+        let rows: [[T; JOINTS]; 6] = core::array::from_fn(|r| jw.map(|c| c[r]));
+        let mut a = [[T::zero(); 6]; 6];
+        for r in 0..6 {
+            for c in r..6 {
+                let d = dot(&rows[r], &rows[c]);
+                a[r][c] = d;
+                a[c][r] = d;
             }
         }
-        let sigma2 = smallest_eigenvalue(&a, shift, config.iterations, &mut ws.task_space);
-        let lambda = damping_for(&config.damping, sqrt(sigma2));
-        let m = a + SMatrix::<T, 6, 6>::identity() * (lambda * lambda);
-        refuse_singular(config, sigma2)?;
-        let chol = Cholesky::new(m).ok_or(SolveError::Singular {
-            sigma_min: crate::scalar::to_f64(sqrt(sigma2)),
-        })?;
-        let y = chol.solve(&xw);
-        (jw.transpose() * y, sigma2, lambda)
+        let big = (0..6).fold(T::one(), |t, i| t + a[i][i]);
+        if let Some(sw) = &sw {
+            for i in 0..6 {
+                if !(sw[i] > T::zero()) {
+                    a[i][i] = big;
+                }
+            }
+        }
+        let (sigma, lambda, y) = conditioned_solve(&a, &xw, config, &mut ws.task_space)?;
+        (jw.map(|c| dot(&c, &y)), sigma, lambda)
     };
 
-    let residual = xi - j * qdot;
-    let rw = residual.component_mul(&sw);
-    let denom = xw.amax();
+    // xi - J qdot, unweighted; then weighted for the relative residual.
+    let residual: [T; 6] = core::array::from_fn(|r| {
+        x[r] - (0..JOINTS).fold(T::zero(), |s, c| s + cols[c][r] * qdot[c])
+    });
+    let rw = match &sw {
+        Some(sw) => core::array::from_fn(|r| sw[r] * residual[r]),
+        None => residual,
+    };
+    let denom = amax(&xw);
     let relative_residual = if denom > T::zero() {
-        // Ratio of norms computed on scaled vectors (fixed-point range).
-        sqrt((rw / denom).norm_squared()) / sqrt((xw / denom).norm_squared())
+        // Ratio of norms computed on scaled vectors (fixed-point range); |rw| <= |xw| for a
+        // (damped) least-squares residual, so the ratio of the squares stays in range too.
+        // Floating point multiplies by the reciprocal (unless denom is so small that it
+        // overflows); fixed point divides, as 1/denom may be out of its range.
+        let reciprocal = if wide_range::<T>() {
+            Some(T::one() / denom).filter(|&r| is_finite(r))
+        } else {
+            None
+        };
+        let (rs, xs) = match reciprocal {
+            Some(r) => (rw.map(|v| v * r), xw.map(|v| v * r)),
+            None => (rw.map(|v| v / denom), xw.map(|v| v / denom)),
+        };
+        sqrt(dot(&rs, &rs) / dot(&xs, &xs))
     } else {
         T::zero()
     };
@@ -377,10 +684,10 @@ pub fn solve<T: Real>(
         Quality::Exact
     };
     Ok(Solution {
-        qdot,
-        residual,
+        qdot: Joints::from(qdot),
+        residual: Twist::from(residual),
         relative_residual,
-        sigma_min: sqrt(sigma2),
+        sigma_min: sigma,
         damping: lambda,
         quality,
     })

@@ -99,9 +99,15 @@ pub fn sqrt<T: Real>(x: T) -> T {
 /// The rescaled branch of [`sqrt`], kept out of line so that the common one inlines.
 #[cold]
 fn sqrt_large<T: Real>(x: T) -> T {
+    let scaled = x / from_f64::<T>(256.0);
+    // Only infinity is unchanged by the division: its root is itself (and the recursion
+    // would not end).
+    if scaled == x {
+        return x;
+    }
     // sqrt(x) = 16 sqrt(x / 256): keeps the library's argument small.
     let sixteen: T = from_f64(16.0);
-    sixteen * sqrt(x / from_f64::<T>(256.0))
+    sixteen * sqrt(scaled)
 }
 
 /// `sqrt(a^2 + b^2)` without overflowing the intermediate squares in fixed point.
@@ -174,6 +180,8 @@ mod tests {
         assert!((to_f64(h) - 250.0).abs() < 1e-2);
         assert_eq!(sqrt(-1.0f64), 0.0);
         assert_eq!(sqrt(f64::NAN), 0.0);
+        assert_eq!(sqrt(f32::INFINITY), f32::INFINITY);
+        assert_eq!(sqrt(1e30f32), 1e15);
     }
 
     #[test]

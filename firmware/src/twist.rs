@@ -302,104 +302,146 @@ impl<T: Real, const N: usize> Factor<T, N> {
     }
 }
 
+/// Expands `$body` once for each index 0..6 below `$n`, `$j` a constant in each copy, then
+/// loops over any further indices. The pivot loops of a factorisation are too large for
+/// the compiler to unroll, and rolled they keep the whole matrix in memory; written out,
+/// every mask on the index folds away and the matrix stays in registers.
+macro_rules! unrolled {
+    ($n:expr, |$j:ident| $body:block) => {{
+        unrolled!(@one $n, $j, 0, $body);
+        unrolled!(@one $n, $j, 1, $body);
+        unrolled!(@one $n, $j, 2, $body);
+        unrolled!(@one $n, $j, 3, $body);
+        unrolled!(@one $n, $j, 4, $body);
+        unrolled!(@one $n, $j, 5, $body);
+        for $j in 6..$n $body
+    }};
+    (rev $n:expr, |$j:ident| $body:block) => {{
+        for $j in (6..$n).rev() $body
+        unrolled!(@one $n, $j, 5, $body);
+        unrolled!(@one $n, $j, 4, $body);
+        unrolled!(@one $n, $j, 3, $body);
+        unrolled!(@one $n, $j, 2, $body);
+        unrolled!(@one $n, $j, 1, $body);
+        unrolled!(@one $n, $j, 0, $body);
+    }};
+    (@one $n:expr, $j:ident, $k:literal, $body:block) => {
+        if $k < $n {
+            let $j: usize = $k;
+            $body
+        }
+    };
+}
+
 /// L D L^T = a of a symmetric positive definite matrix, L unit lower triangular: the
 /// floating-point path. One division per pivot and no square root, so the chain of
-/// dependent operations through the factorisation is short.
+/// dependent operations through the factorisation is short; every loop runs over the
+/// whole dimension (entries outside the triangle are exact zeros), so the compiler unrolls
+/// and vectorises them.
 struct Ldl<T, const N: usize> {
-    /// Row-major strict lower triangle of L; the unit diagonal and the upper part are zero.
-    l: [[T; N]; N],
+    /// L by rows: `rows[i][k]` = L_ik for k < i, zero elsewhere (the unit diagonal implied).
+    rows: [[T; N]; N],
+    /// L by columns: `cols[k][i]` = L_ik for i > k, zero elsewhere.
+    cols: [[T; N]; N],
     /// 1 / D.
     inv_d: [T; N],
 }
 
-#[allow(
-    clippy::needless_range_loop,
-    reason = "triangular loops: the index bounds are the algorithm"
-)]
 impl<T: Real, const N: usize> Ldl<T, N> {
     /// `None` where a pivot is not positive (the matrix is not numerically positive definite).
+    #[inline(always)]
     fn new(a: &[[T; N]; N], shift: T) -> Option<Self> {
-        let mut l = [[T::zero(); N]; N];
-        let mut d = [T::zero(); N];
-        let mut inv_d = [T::zero(); N];
-        for j in 0..N {
-            // Row j of L times D.
-            let mut w = [T::zero(); N];
-            for k in 0..j {
-                w[k] = l[j][k] * d[k];
-            }
-            let mut dj = a[j][j] + shift;
-            for k in 0..j {
-                dj -= l[j][k] * w[k];
-            }
-            if !(dj > T::zero()) {
-                return None;
-            }
-            let r = T::one() / dj;
-            d[j] = dj;
-            inv_d[j] = r;
-            for i in j + 1..N {
-                let mut x = a[i][j];
-                for k in 0..j {
-                    x -= l[i][k] * w[k];
-                }
-                l[i][j] = x * r;
-            }
+        let zero = T::zero();
+        // The Schur complement, updated in place by one rank-1 step per pivot.
+        let mut m = *a;
+        for (i, row) in m.iter_mut().enumerate() {
+            row[i] += shift;
         }
-        Some(Ldl { l, inv_d })
+        let mut cols = [[zero; N]; N];
+        let mut inv_d = [zero; N];
+        let mut ok = true;
+        unrolled!(N, |j| {
+            let dj = m[j][j];
+            ok &= dj > zero;
+            let r = T::one() / dj;
+            // Row j of the complement past the diagonal (its column j, by symmetry).
+            let c: [T; N] = core::array::from_fn(|k| if k > j { m[j][k] } else { zero });
+            let l = c.map(|x| x * r);
+            for (row, &li) in m.iter_mut().zip(&l) {
+                for (e, &ck) in row.iter_mut().zip(&c) {
+                    *e -= li * ck;
+                }
+            }
+            cols[j] = l;
+            inv_d[j] = r;
+        });
+        if !ok {
+            return None;
+        }
+        let rows = core::array::from_fn(|i| core::array::from_fn(|k| cols[k][i]));
+        Some(Ldl { rows, cols, inv_d })
+    }
+
+    /// x <- L^-1 x, column by column.
+    #[inline(always)]
+    fn forward(&self, x: &mut [T; N]) {
+        unrolled!(N, |k| {
+            let xk = x[k];
+            for (xi, &l) in x.iter_mut().zip(&self.cols[k]) {
+                *xi -= l * xk;
+            }
+        });
+    }
+
+    /// x <- L^-T x, row by row from the last.
+    #[inline(always)]
+    fn back(&self, x: &mut [T; N]) {
+        unrolled!(rev N, |i| {
+            let xi = x[i];
+            for (xk, &l) in x.iter_mut().zip(&self.rows[i]) {
+                *xk -= l * xi;
+            }
+        });
+    }
+
+    /// x <- (L D L^T)^-1 x.
+    #[inline(always)]
+    fn solve_mut(&self, x: &mut [T; N]) {
+        self.forward(x);
+        for (e, &r) in x.iter_mut().zip(&self.inv_d) {
+            *e *= r;
+        }
+        self.back(x);
     }
 
     /// x <- (L D L^T)^-1 x and y <- (L D L^T)^-1 y together: two independent chains of
     /// substitutions interleaved, so each fills the other's latency.
+    #[inline(always)]
     fn solve2_mut(&self, x: &mut [T; N], y: &mut [T; N]) {
-        for i in 0..N {
-            let (mut s, mut t) = (x[i], y[i]);
-            for k in 0..i {
-                s -= self.l[i][k] * x[k];
-                t -= self.l[i][k] * y[k];
+        unrolled!(N, |k| {
+            let (xk, yk) = (x[k], y[k]);
+            for ((xi, yi), &l) in x.iter_mut().zip(y.iter_mut()).zip(&self.cols[k]) {
+                *xi -= l * xk;
+                *yi -= l * yk;
             }
-            x[i] = s;
-            y[i] = t;
+        });
+        for ((xi, yi), &r) in x.iter_mut().zip(y.iter_mut()).zip(&self.inv_d) {
+            *xi *= r;
+            *yi *= r;
         }
-        for i in 0..N {
-            x[i] *= self.inv_d[i];
-            y[i] *= self.inv_d[i];
-        }
-        for i in (0..N).rev() {
-            let (mut s, mut t) = (x[i], y[i]);
-            for k in i + 1..N {
-                s -= self.l[k][i] * x[k];
-                t -= self.l[k][i] * y[k];
+        unrolled!(rev N, |i| {
+            let (xi, yi) = (x[i], y[i]);
+            for ((xk, yk), &l) in x.iter_mut().zip(y.iter_mut()).zip(&self.rows[i]) {
+                *xk -= l * xi;
+                *yk -= l * yi;
             }
-            x[i] = s;
-            y[i] = t;
-        }
-    }
-
-    /// x <- (L D L^T)^-1 x.
-    fn solve_mut(&self, x: &mut [T; N]) {
-        for i in 0..N {
-            let mut s = x[i];
-            for k in 0..i {
-                s -= self.l[i][k] * x[k];
-            }
-            x[i] = s;
-        }
-        for i in 0..N {
-            x[i] *= self.inv_d[i];
-        }
-        for i in (0..N).rev() {
-            let mut s = x[i];
-            for k in i + 1..N {
-                s -= self.l[k][i] * x[k];
-            }
-            x[i] = s;
-        }
+        });
     }
 
     /// Inverse iteration for the smallest eigenvalue from the unit vector `v`, with the
     /// solve of `rhs` riding along the first step. Returns the Rayleigh quotient and
     /// a^-1 rhs; `None`, leaving `v` alone, if an iterate left the scalar's range.
+    #[inline(always)]
     fn smallest_eigenvalue_and_solve(
         &self,
         iterations: usize,
@@ -418,7 +460,8 @@ impl<T: Real, const N: usize> Ldl<T, N> {
             if !(yy > T::zero() && is_finite(yy)) {
                 return None;
             }
-            let r = T::one() / sqrt(yy);
+            // Floats need no rescaled square root (yy ~ 1/sigma^4 may well exceed 256).
+            let r = T::one() / yy.sqrt();
             let mut z = y;
             self.solve_mut(&mut z);
             x = y.map(|e| e * r);
@@ -430,7 +473,7 @@ impl<T: Real, const N: usize> Ldl<T, N> {
         }
         // The Rayleigh quotient of y for free: a y = x, so y^T a y / y^T y = x^T y / y^T y.
         let rq = dot(&x, &y) / yy;
-        let r = T::one() / sqrt(yy);
+        let r = T::one() / yy.sqrt();
         *v = y.map(|e| e * r);
         Some((if rq > T::zero() { rq } else { T::zero() }, u))
     }
@@ -542,22 +585,12 @@ fn conditioned_solve<T: Real, const N: usize>(
     Ok((sigma, lambda, u))
 }
 
-/// Every input finite, or the first one that is not.
-fn check_finite<T: Real>(xi: &[T; 6], cols: &[[T; 6]; JOINTS]) -> Result<(), SolveError> {
-    // x * 0 is zero for every finite x and NaN for NaN and the infinities: one branch-free
-    // screen, summed per row (independent chains the compiler vectorises); the index is
-    // looked for only when something is wrong. Fixed point is always finite: all zeros.
-    let zero = T::zero();
-    let screen = cols.iter().fold(xi.map(|x| x * zero), |acc, c| {
-        core::array::from_fn(|r| acc[r] + c[r] * zero)
-    });
-    if screen.iter().all(|&s| s == zero) {
-        return Ok(());
-    }
+/// Every input finite, or the first one that is not: xi, then the Jacobian in the order
+/// `Jacobian::iter` numbers its entries.
+fn first_not_finite<T: Real>(xi: &[T; 6], cols: &[[T; 6]; JOINTS]) -> Result<(), SolveError> {
     if let Some(index) = xi.iter().position(|&x| !is_finite(x)) {
         return Err(SolveError::NotFinite { field: "xi", index });
     }
-    // Column-major, as `Jacobian::iter` numbers the entries.
     match cols.iter().flatten().position(|&x| !is_finite(x)) {
         Some(index) => Err(SolveError::NotFinite {
             field: "jacobian",
@@ -565,6 +598,29 @@ fn check_finite<T: Real>(xi: &[T; 6], cols: &[[T; 6]; JOINTS]) -> Result<(), Sol
         }),
         None => Ok(()),
     }
+}
+
+/// The up-front check of the inputs, done on values the solver forms anyway: each diagonal
+/// entry of the normal matrix is a sum of squares of one column (or row) of W^1/2 J, so
+/// it is NaN or infinite when any of them is (squares never cancel), and W^1/2 xi is NaN
+/// or infinite where xi is (0 times infinity is NaN). x * 0 is zero for every finite x and
+/// NaN otherwise: one branch-free sum screens them all. Fixed point is always finite.
+fn screen_inputs<T: Real, const N: usize>(
+    a: &[[T; N]; N],
+    xw: &[T; 6],
+    xi: &[T; 6],
+    cols: &[[T; 6]; JOINTS],
+) -> Result<(), SolveError> {
+    let zero = T::zero();
+    let diagonal = a.iter().enumerate().map(|(i, row)| row[i]);
+    let screen = diagonal
+        .chain(xw.iter().copied())
+        .fold(zero, |acc, v| acc + v * zero);
+    if screen == zero {
+        return Ok(());
+    }
+    // Something is not finite (or a finite input overflowed, which is no input error).
+    first_not_finite(xi, cols)
 }
 
 /// Solves J qdot ~= xi in the weighted least-squares sense (damped per `config`).
@@ -577,21 +633,24 @@ pub fn solve<T: Real>(
     // Column-major storage: `cols[c]` is column c of J.
     let cols: &[[T; 6]; JOINTS] = &j.data.0;
     let [x] = xi.data.0;
-    check_finite(&x, cols)?;
     // W^1/2 J and W^1/2 xi; without weights they are J and xi (no square roots of ones).
     let (sw, active) = match &config.weights {
         Some(w) => {
-            for (index, &x) in w.iter().enumerate() {
-                if !is_finite(x) {
+            for (index, &wi) in w.iter().enumerate() {
+                if !is_finite(wi) || wi < T::zero() {
+                    // A bad xi or Jacobian is reported first, as before the weights.
+                    first_not_finite(&x, cols)?;
+                }
+                if !is_finite(wi) {
                     return Err(SolveError::NotFinite {
                         field: "weights",
                         index,
                     });
                 }
-                if x < T::zero() {
+                if wi < T::zero() {
                     return Err(SolveError::NegativeWeight {
                         index,
-                        value: to_f64(x),
+                        value: to_f64(wi),
                     });
                 }
             }
@@ -622,6 +681,7 @@ pub fn solve<T: Real>(
                 a[c][r] = d;
             }
         }
+        screen_inputs(&a, &xw, &x, cols)?;
         let b = jw.map(|c| dot(&c, &xw));
         let (sigma, lambda, q) = conditioned_solve(&a, &b, config, &mut ws.joint_space)?;
         (q, sigma, lambda)
@@ -637,6 +697,7 @@ pub fn solve<T: Real>(
                 a[c][r] = d;
             }
         }
+        screen_inputs(&a, &xw, &x, cols)?;
         let big = (0..6).fold(T::one(), |t, i| t + a[i][i]);
         if let Some(sw) = &sw {
             for i in 0..6 {

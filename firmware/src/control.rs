@@ -66,6 +66,12 @@ pub struct ControlConfig<T: Real> {
     pub min_scale: T,
     /// Newton corrections per period for the resolved-rate tracker.
     pub corrections: usize,
+    /// Soft start and stop (s): motions that start or end at speed (the seed's line and
+    /// circles, constant joint rates) have their time scale ramped up from 0 over this
+    /// long, and down to the end with the same deceleration, so the arm is never asked
+    /// for an infinite acceleration. The path is kept; the motion ends about half a ramp
+    /// later than scheduled. 0 disables it.
+    pub ramp: T,
     /// IK tolerances.
     pub ik: IkConfig<T>,
 }
@@ -81,6 +87,7 @@ impl<T: Real> ControlConfig<T> {
             stop_sigma: from_f64(0.005),
             min_scale: from_f64(0.1),
             corrections: 1,
+            ramp: from_f64(0.15),
             ik: IkConfig::default(),
         }
     }
@@ -145,6 +152,8 @@ pub struct Command<T: Real> {
 pub struct Tracker<T: Real> {
     kind: TrackerKind<T>,
     tau: T,
+    /// Time since the motion started (s).
+    elapsed: T,
     q: Joints<T>,
     ws: Workspace<T>,
 }
@@ -165,7 +174,9 @@ fn pose_error<T: Real>(target: &Pose<T>, at: &Pose<T>) -> (Vector3<T>, Vector3<T
 pub fn singularity_scale<T: Real>(config: &ControlConfig<T>, sigma: T) -> T {
     let span = config.slow_sigma - config.stop_sigma;
     // Written so that a NaN span also disables the slowdown.
-    if span.partial_cmp(&T::zero()) != Some(core::cmp::Ordering::Greater) || sigma >= config.slow_sigma {
+    if span.partial_cmp(&T::zero()) != Some(core::cmp::Ordering::Greater)
+        || sigma >= config.slow_sigma
+    {
         return T::one();
     }
     let x = ((sigma - config.stop_sigma) / span).clamp(T::zero(), T::one());
@@ -179,6 +190,7 @@ impl<T: Real> Tracker<T> {
         Tracker {
             kind,
             tau: T::zero(),
+            elapsed: T::zero(),
             q,
             ws: Workspace::new(),
         }
@@ -192,6 +204,20 @@ impl<T: Real> Tracker<T> {
     /// The motion time reached (s).
     pub fn tau(&self) -> T {
         self.tau
+    }
+
+    /// The soft start and stop factor of the time scale.
+    fn ramp(&self, motion: &Motion<T>, config: &ControlConfig<T>) -> T {
+        if !motion.is_abrupt() || !(config.ramp > T::zero()) {
+            return T::one();
+        }
+        let up = ((self.elapsed + config.period) / config.ramp).min(T::one());
+        // Stopping distance in motion time from a time scale s at deceleration 1 / ramp is
+        // s^2 ramp / 2; a floor keeps the end reachable in finite time.
+        let remaining = (motion.duration() - self.tau).max(T::zero());
+        let down =
+            crate::scalar::sqrt(from_f64::<T>(2.0) * remaining / config.ramp).max(from_f64(0.05));
+        up.min(down).min(T::one())
     }
 
     fn reference(&self, motion: &Motion<T>, t: T) -> Result<Sample<T>, ControlError> {
@@ -234,7 +260,7 @@ impl<T: Real> Tracker<T> {
         } else {
             T::one()
         };
-        let mut scale = config.speed_scale * s_sing;
+        let mut scale = config.speed_scale * s_sing * self.ramp(motion, config);
         for i in 0..JOINTS {
             let rate = qdot_nominal[i].abs() * scale;
             if rate > robot.max_speed[i] {
@@ -283,6 +309,7 @@ impl<T: Real> Tracker<T> {
         };
         self.q = q_next;
         self.tau = tau_next;
+        self.elapsed += dt;
         let sigma_at = match (&now, quality) {
             (Sample::Cartesian(_), Some(_)) => sigma,
             _ => T::zero(),

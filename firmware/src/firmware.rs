@@ -36,7 +36,6 @@ use crate::link::{
     QueryKind, Reply, Request, RequestKind, Rule, ScalarKind, State, Status,
     Tracker as WireTracker, encode,
 };
-use crate::motion::{JointWaypoint, MotionSpec, TimeScaling};
 use crate::preflight::{Plan, PreflightConfig, run as preflight};
 use crate::robot::{JOINTS, Joints, Robot, RobotDescription, RobotError};
 use crate::scalar::{Real, from_f32, from_f64, is_finite, to_f32};
@@ -149,6 +148,8 @@ pub struct Firmware<T: Real> {
     missed: u16,
     slowdown: T,
     sigma: T,
+    /// Motion time of the last command (0 during an approach and when nothing ran yet).
+    motion_t: T,
     tick_cost: u32,
     recent: Deque<(u16, RequestKind, Reply), REMEMBERED_REPLIES>,
     stats: Statistics,
@@ -267,6 +268,7 @@ impl<T: Real> Firmware<T> {
             missed: 0,
             slowdown: T::one(),
             sigma: T::zero(),
+            motion_t: T::zero(),
             tick_cost: 0,
             recent: Deque::new(),
             stats: Statistics::default(),
@@ -499,13 +501,7 @@ impl<T: Real> Firmware<T> {
         Status {
             seq,
             state: self.state,
-            t: self.running.as_ref().map_or(0.0, |r| {
-                if r.approach.is_some() {
-                    0.0
-                } else {
-                    to_f32(r.tracker.tau())
-                }
-            }),
+            t: to_f32(self.motion_t),
             approach: self.running.as_ref().is_some_and(|r| r.approach.is_some()),
             q_cmd: wire_joints(&self.q_cmd),
             qdot_cmd: wire_joints(&self.qdot_cmd),
@@ -550,34 +546,13 @@ impl<T: Real> Firmware<T> {
 
     /// A quintic joint move from the commanded joints to `to` at the approach speed.
     fn approach_to(&self, to: &Joints<T>) -> Option<Motion<T>> {
-        let mut longest = 0.0f32;
-        let mut far = false;
-        let limits = self.robot.description.max_speed;
-        for ((&a, &b), &vmax) in to.iter().zip(self.q_cmd.iter()).zip(limits.iter()) {
-            let d = to_f32((a - b).abs());
-            if d > AT_START {
-                far = true;
-            }
-            // A quintic's peak rate is 1.875 times its mean.
-            longest = longest.max(1.875 * d / (APPROACH_SPEED * vmax));
-        }
-        if !far {
-            return None;
-        }
-        let mut points = heapless::Vec::new();
-        let _ = points.push(JointWaypoint {
-            q: wire_joints(&self.q_cmd),
-            duration: 0.0,
-        });
-        let _ = points.push(JointWaypoint {
-            q: wire_joints(to),
-            duration: longest.max(0.1),
-        });
-        let spec = MotionSpec::JointWaypoints {
-            points,
-            scaling: TimeScaling::Quintic,
-        };
-        Motion::new(&spec, &self.robot, &self.q_cmd).ok()
+        Motion::blend(
+            &self.robot,
+            &self.q_cmd,
+            to,
+            from_f32(APPROACH_SPEED),
+            from_f32(AT_START),
+        )
     }
 
     fn handle(&mut self, env: Envelope, host: &mut impl ByteSink, servo: &mut impl ByteSink) {
@@ -679,6 +654,7 @@ impl<T: Real> Firmware<T> {
                         self.preempt(RequestKind::Load, host);
                         self.last_preflight = None;
                         self.gripper = from_f32(options.gripper);
+                        self.motion_t = T::zero();
                         self.loaded = Some(Loaded {
                             motion: m,
                             options,
@@ -738,6 +714,7 @@ impl<T: Real> Firmware<T> {
                             min_sigma: None,
                             min_clearance: None,
                         };
+                        self.motion_t = T::zero();
                         self.loaded = Some(Loaded {
                             motion: m,
                             options,
@@ -918,6 +895,11 @@ impl<T: Real> Firmware<T> {
         }
         self.q_cmd = cmd.q;
         self.qdot_cmd = cmd.qdot;
+        self.motion_t = if running.approach.is_some() {
+            T::zero()
+        } else {
+            cmd.tau
+        };
         self.slowdown = cmd.slowdown;
         self.sigma = cmd.sigma_min;
         let finished_approach = cmd.done && running.approach.is_some();

@@ -74,6 +74,7 @@ impl Orientation {
 
 /// How a point-to-point segment is timed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum TimeScaling {
     /// Quintic polynomial: zero velocity and acceleration at both ends.
     Quintic,
@@ -88,6 +89,7 @@ pub enum TimeScaling {
 /// One Cartesian waypoint: where to be, how to be oriented, and how long the segment that
 /// ends here lasts.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct CartesianWaypoint {
     /// Tool point in frame 0 (m).
     pub position: [f32; 3],
@@ -101,6 +103,7 @@ pub struct CartesianWaypoint {
 
 /// One joint-space waypoint.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct JointWaypoint {
     /// Joint angles (rad).
     pub q: [f32; 5],

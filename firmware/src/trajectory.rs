@@ -211,6 +211,10 @@ enum Kind<T: Real> {
         start: Joints<T>,
         qdot: Joints<T>,
     },
+    Blend {
+        from: Joints<T>,
+        to: Joints<T>,
+    },
     JointWaypoints {
         points: Vec<JointPoint<T>, MAX_WAYPOINTS>,
         scaling: TimeScaling,
@@ -590,16 +594,56 @@ impl<T: Real> Motion<T> {
         }
     }
 
+    /// A joint-space quintic move from rest at `from` to rest at `to`, its peak rate
+    /// `fraction` of the speed limits. `None` when the two are within `tolerance`.
+    pub fn blend(
+        robot: &Robot<T>,
+        from: &Joints<T>,
+        to: &Joints<T>,
+        fraction: T,
+        tolerance: T,
+    ) -> Option<Self> {
+        if (to - from).amax() <= tolerance {
+            return None;
+        }
+        // A quintic's peak rate is 1.875 times its mean.
+        let mut duration = from_f64::<T>(0.1);
+        for i in 0..JOINTS {
+            let t =
+                from_f64::<T>(1.875) * (to[i] - from[i]).abs() / (fraction * robot.max_speed[i]);
+            if t > duration {
+                duration = t;
+            }
+        }
+        Some(Motion {
+            kind: Kind::Blend {
+                from: *from,
+                to: *to,
+            },
+            duration,
+            stopping_joint: None,
+        })
+    }
+
     /// For a joint-velocity motion: the joint (0-based) whose limit ends it, if any.
     pub fn stopping_joint(&self) -> Option<usize> {
         self.stopping_joint
+    }
+
+    /// True for motions that start and end at speed (line, circle, constant joint rates):
+    /// the trackers soften their start and end ([`crate::control::ControlConfig::ramp`]).
+    pub fn is_abrupt(&self) -> bool {
+        matches!(
+            self.kind,
+            Kind::Line { .. } | Kind::Circle { .. } | Kind::JointVelocity { .. }
+        )
     }
 
     /// True for joint-space motions (their samples are [`Sample::Joint`]).
     pub fn is_joint_space(&self) -> bool {
         matches!(
             self.kind,
-            Kind::JointVelocity { .. } | Kind::JointWaypoints { .. }
+            Kind::JointVelocity { .. } | Kind::JointWaypoints { .. } | Kind::Blend { .. }
         )
     }
 
@@ -765,6 +809,14 @@ impl<T: Real> Trajectory<T> for Motion<T> {
                     ((pitch.0, T::zero()), (roll.0, T::zero()))
                 };
                 cartesian(p, vel, pitch, roll, tc)
+            }
+            Kind::Blend { from, to } => {
+                let (x, dx) = scaling(TimeScaling::Quintic, tc, self.duration);
+                let dq = to - from;
+                Ok(Sample::Joint(JointSample {
+                    q: from + dq * x,
+                    qdot: if moving { dq * dx } else { Joints::zeros() },
+                }))
             }
             Kind::JointVelocity { start, qdot } => {
                 let q = start + qdot * tc;

@@ -3,3 +3,6 @@
 pub mod board;
 pub mod kin;
 pub mod record;
+pub mod harness;
+pub mod port;
+pub mod scenario;

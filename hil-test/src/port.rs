@@ -1,0 +1,78 @@
+//! The boundary between the harness and a firmware: bytes in, bytes out, once per control
+//! period. The harness never calls the firmware's kinematics through it; a firmware behind
+//! a socket (an emulator or a real board) is another implementation of [`FirmwarePort`].
+
+use anyhow::Result;
+use lynx_firmware::firmware::{ByteSink, Firmware, SinkFull};
+use lynx_firmware::link::ScalarKind;
+use lynx_firmware::robot::RobotDescription;
+use lynx_firmware::scalar::{Fixed, Real};
+use lynx_firmware::servo::Calibration;
+
+use crate::scenario::ScalarChoice;
+
+/// What one control period of a firmware produced.
+#[derive(Debug, Default, Clone, PartialEq, Eq)]
+pub struct PeriodOutput {
+    /// Bytes on the host port (framed replies).
+    pub host: Vec<u8>,
+    /// Bytes on the servo port (SSC-32 commands).
+    pub servo: Vec<u8>,
+}
+
+/// A firmware the harness can drive: one call per control period.
+pub trait FirmwarePort {
+    /// Delivers the host bytes of this period and returns what the firmware sent.
+    fn period(&mut self, to_firmware: &[u8]) -> Result<PeriodOutput>;
+    /// What runs behind the port (for reports).
+    fn describe(&self) -> String;
+}
+
+struct VecSink<'a>(&'a mut Vec<u8>);
+
+impl ByteSink for VecSink<'_> {
+    fn write_bytes(&mut self, bytes: &[u8]) -> Result<(), SinkFull> {
+        self.0.extend_from_slice(bytes);
+        Ok(())
+    }
+}
+
+/// The firmware running in this process.
+pub struct InProcess<T: Real> {
+    firmware: Firmware<T>,
+    scalar: &'static str,
+}
+
+impl<T: Real> InProcess<T> {
+    /// A fresh firmware (power-up state) for the Lynx with the Legend calibration.
+    pub fn new(kind: ScalarKind, scalar: &'static str) -> Result<Self> {
+        let firmware = Firmware::new(&RobotDescription::LYNX, &Calibration::LEGEND, kind)
+            .map_err(|e| anyhow::anyhow!("firmware: {e}"))?;
+        Ok(InProcess { firmware, scalar })
+    }
+}
+
+impl<T: Real> FirmwarePort for InProcess<T> {
+    fn period(&mut self, to_firmware: &[u8]) -> Result<PeriodOutput> {
+        let mut out = PeriodOutput::default();
+        self.firmware.poll(
+            to_firmware,
+            &mut VecSink(&mut out.host),
+            &mut VecSink(&mut out.servo),
+        );
+        Ok(out)
+    }
+
+    fn describe(&self) -> String {
+        format!("in-process firmware ({})", self.scalar)
+    }
+}
+
+/// The in-process firmware in the scenario's scalar.
+pub fn in_process(scalar: ScalarChoice) -> Result<Box<dyn FirmwarePort>> {
+    Ok(match scalar {
+        ScalarChoice::F64 => Box::new(InProcess::<f64>::new(ScalarKind::F64, "f64")?),
+        ScalarChoice::F32 => Box::new(InProcess::<f32>::new(ScalarKind::F32, "f32")?),
+        ScalarChoice::Fixed => Box::new(InProcess::<Fixed>::new(ScalarKind::Fixed, "I16F16")?),
+    })
+}

@@ -1,0 +1,907 @@
+//! Scenarios: TOML files that say what to run and what to expect (`hil-test/scenarios/`).
+//!
+//! Every key is checked: an unknown key is an error that names it (and the keys allowed),
+//! and a value out of range names the key, the value and the range. Positions are in
+//! metres, angles in radians, times in seconds. Motion coordinates are in frame 0 (`frame =
+//! "base"`, on the mounting surface) or measured from the shoulder (`frame = "shoulder"`,
+//! as the seed writes them: z + d1 in frame 0). Obstacles are in the world frame of the
+//! bench (table top at z = 0; the base stands on a pedestal of `mount.pedestal_height`).
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+use lynx_firmware::link::{Aabb, KeepOut, LoadOptions, MAX_KEEP_OUT_BOXES, Tracker};
+use lynx_firmware::motion::{
+    CartesianWaypoint, JointWaypoint, MAX_WAYPOINTS, MotionSpec, Orientation, Pitch, Roll,
+    TimeScaling,
+};
+use lynx_firmware::robot::{Joints, Robot, RobotDescription};
+use lynx_firmware::trajectory::Motion;
+use lynx_plant::{Obstacle, PlantConfig, Shape};
+use serde::{Deserialize, Serialize};
+
+use crate::record::Outcome;
+
+/// A whole scenario file.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    /// One line saying what this is.
+    pub title: String,
+    /// The seed's section it reproduces ("4.5.1"), or "beyond" for the project's own.
+    #[serde(default)]
+    pub seed_section: String,
+    /// Longer explanation for the report.
+    #[serde(default)]
+    pub description: String,
+    /// `pass`, `preflight_reject` or `collision`.
+    pub expected: Expected,
+    /// The arm's mount.
+    #[serde(default)]
+    pub mount: Mount,
+    /// Table and obstacles.
+    #[serde(default)]
+    pub environment: Environment,
+    /// How the firmware runs.
+    #[serde(default)]
+    pub firmware: FirmwareSettings,
+    /// The plant's set-up.
+    #[serde(default)]
+    pub plant: PlantSettings,
+    /// The motions, run one after the other.
+    pub motions: Vec<MotionEntry>,
+    /// What counts as accurate enough.
+    #[serde(default)]
+    pub tolerances: Tolerances,
+    /// Extra evaluation of the seed's experiments.
+    #[serde(default)]
+    pub analysis: Option<Analysis>,
+    /// Name (file stem), filled in by the loader.
+    #[serde(skip)]
+    pub name: String,
+}
+
+/// The outcome a scenario expects.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Expected {
+    /// Runs to its end within the tolerances.
+    Pass,
+    /// The firmware refuses it before moving.
+    PreflightReject,
+    /// The plant reports a contact.
+    Collision,
+}
+
+impl Expected {
+    /// As a record outcome.
+    pub fn outcome(self) -> Outcome {
+        match self {
+            Expected::Pass => Outcome::Pass,
+            Expected::PreflightReject => Outcome::PreflightReject,
+            Expected::Collision => Outcome::Collision,
+        }
+    }
+}
+
+/// Where the arm stands.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Mount {
+    /// Height of the pedestal under the base (m), 0..=0.5.
+    pub pedestal_height: f64,
+}
+
+impl Default for Mount {
+    fn default() -> Self {
+        Mount {
+            pedestal_height: 0.08,
+        }
+    }
+}
+
+/// The bench around the arm.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Environment {
+    /// Whether there is a table (top at world z = 0).
+    pub table: bool,
+    /// Whether the firmware is told about the table (a keep-out floor at the table top).
+    pub floor_keep_out: bool,
+    /// Obstacles.
+    pub obstacles: Vec<ObstacleEntry>,
+}
+
+impl Default for Environment {
+    fn default() -> Self {
+        Environment {
+            table: true,
+            floor_keep_out: true,
+            obstacles: Vec::new(),
+        }
+    }
+}
+
+/// An obstacle on the bench.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct ObstacleEntry {
+    /// Name, as contacts report it.
+    pub name: String,
+    /// Its shape (`{ type = "box", half_extents = [..] }`, `cylinder`, `sphere`).
+    pub shape: Shape,
+    /// Centre in the world frame (m).
+    pub position: [f64; 3],
+    /// Whether the firmware is told about it (its bounding box becomes a keep-out zone).
+    #[serde(default = "yes")]
+    pub known_to_firmware: bool,
+}
+
+fn yes() -> bool {
+    true
+}
+
+/// The firmware's settings for the run.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FirmwareSettings {
+    /// `f64`, `f32` or `fixed`.
+    pub scalar: ScalarChoice,
+    /// `feed_forward` (the seed's IK + IVK) or `resolved_rate`.
+    pub tracker: TrackerChoice,
+    /// Position gain of the resolved-rate tracker (1/s).
+    pub k_position: f32,
+    /// Orientation gain of the resolved-rate tracker (1/s).
+    pub k_orientation: f32,
+    /// Control period (s), 0.005..=0.1.
+    pub control_period: f64,
+    /// Preflight joint-limit margin (rad).
+    pub limit_margin: f32,
+    /// Time scale in (0, 1].
+    pub speed_scale: f32,
+    /// Servo latency the firmware leads by (s), 0..=0.2.
+    pub lead: f32,
+    /// Whether the trackers may slow the motion down (near singularities, at speed limits).
+    pub may_slow_down: bool,
+    /// Missed ticks before the watchdog faults.
+    pub watchdog_ticks: u16,
+    /// Whether ticks carry the plant's measured joints.
+    pub feedback: bool,
+}
+
+impl Default for FirmwareSettings {
+    fn default() -> Self {
+        FirmwareSettings {
+            scalar: ScalarChoice::F64,
+            tracker: TrackerChoice::FeedForward,
+            k_position: 10.0,
+            k_orientation: 10.0,
+            control_period: 0.02,
+            limit_margin: 0.0,
+            speed_scale: 1.0,
+            lead: 0.02,
+            may_slow_down: false,
+            watchdog_ticks: 5,
+            feedback: false,
+        }
+    }
+}
+
+/// The firmware's scalar.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ScalarChoice {
+    /// f64.
+    F64,
+    /// f32.
+    F32,
+    /// I16F16 fixed point.
+    Fixed,
+}
+
+/// The tracker.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TrackerChoice {
+    /// The seed's workflow.
+    FeedForward,
+    /// Closed-loop resolved rate.
+    ResolvedRate,
+}
+
+/// The plant's settings.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PlantSettings {
+    /// Joint angles at the start (rad); the firmware is told through the first tick's
+    /// feedback (if enabled) or starts believing q = 0.
+    pub start: [f64; 5],
+    /// How far each servo's physical zero is from the firmware's belief (deg).
+    pub calibration_error_deg: [f64; 5],
+    /// rapier substeps per 1 ms step, if not the plant's default.
+    pub solver_iterations: Option<usize>,
+    /// Whether to simulate at all: `false` runs the firmware against a perfect kinematic
+    /// arm (the commanded joints are the measured ones), e.g. for the seed's Figure 4.
+    pub physics: bool,
+    /// Velocity-loop gain of the arm's servos (1/s), if not the plant's default.
+    pub servo_gain: Option<f64>,
+}
+
+impl Default for PlantSettings {
+    fn default() -> Self {
+        PlantSettings {
+            start: [0.0; 5],
+            calibration_error_deg: [0.0; 5],
+            solver_iterations: None,
+            physics: true,
+            servo_gain: None,
+        }
+    }
+}
+
+/// Pass/fail thresholds.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Tolerances {
+    /// Tool position error RMS over the motion (m).
+    pub position_rms: f64,
+    /// Tool position error max (m).
+    pub position_max: f64,
+    /// Orientation error max (rad).
+    pub orientation_max: f64,
+    /// Smallest allowed clearance to the environment (m).
+    pub min_clearance: f64,
+    /// Largest allowed joint-limit excursion in the plant (rad).
+    pub limit_excursion: f64,
+    /// Largest measured joint speed over its limit (ratio).
+    pub speed_ratio: f64,
+}
+
+impl Default for Tolerances {
+    fn default() -> Self {
+        Tolerances {
+            position_rms: 0.001,
+            position_max: 0.003,
+            orientation_max: 0.05,
+            min_clearance: 0.0,
+            limit_excursion: 0.001,
+            speed_ratio: 1.05,
+        }
+    }
+}
+
+/// Evaluations beyond tracking.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum Analysis {
+    /// Seed 4.2: the measured tool twist while one joint moves points along that joint's
+    /// Jacobian column; reports the angle between them.
+    SingleJointTwist {
+        /// The joint moving (1..=5).
+        joint: usize,
+        /// Largest angle allowed between measured and Jacobian twist (deg).
+        max_angle_deg: f64,
+    },
+    /// Seed 4.4 / Figure 4: with the joint limits ignored, the tool path of constant joint
+    /// rates (kinematics only) closes on itself after 2 pi / rate.
+    KinematicClosedLoop {
+        /// The common joint rate (rad/s).
+        rate: f64,
+    },
+    /// Seed 4.3: the smallest singular value, the rank and the slowdown along the run.
+    Singularity {
+        /// Largest measured joint speed allowed, as a ratio of its limit.
+        max_speed_ratio: f64,
+    },
+    /// Seed section 5: smoothness figures (tool acceleration, overshoot past the circle).
+    Smoothness {
+        /// The reference circle's centre in frame 0 (m), for the overshoot.
+        center: [f64; 3],
+        /// Its radius (m).
+        radius: f64,
+    },
+}
+
+/// One motion of a scenario: `kind` and the keys that kind takes (every other key is an
+/// error naming it).
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct MotionEntry {
+    /// `line`, `circle`, `joint_velocity`, `joint_waypoints` or `cartesian_waypoints`.
+    pub kind: KindName,
+    /// Frame of its coordinates.
+    #[serde(default)]
+    pub frame: Frame,
+    /// Gripper opening during the motion (m).
+    #[serde(default)]
+    pub gripper: f32,
+    /// line: start (m).
+    pub start: Option<[f32; 3]>,
+    /// line: end (m).
+    pub end: Option<[f32; 3]>,
+    /// line, circle: duration (s).
+    pub duration: Option<f32>,
+    /// circle: centre (m).
+    pub center: Option<[f32; 3]>,
+    /// circle: radius (m).
+    pub radius: Option<f32>,
+    /// circle: first in-plane axis.
+    pub u: Option<[f32; 3]>,
+    /// circle: second in-plane axis.
+    pub v: Option<[f32; 3]>,
+    /// circle: rate (rad/s).
+    pub omega: Option<f32>,
+    /// circle: phase (rad).
+    pub phase: Option<f32>,
+    /// line, circle: pitch law (a number, "max_workspace", or { sine = {..} }).
+    pub pitch: Option<PitchEntry>,
+    /// line, circle: roll law (a number, { linear = {..} } or { sine = {..} }).
+    pub roll: Option<RollEntry>,
+    /// joint_velocity: rates (rad/s).
+    pub qdot: Option<[f32; 5]>,
+    /// joint_velocity: longest duration (s).
+    pub max_duration: Option<f32>,
+    /// joint_waypoints: `[{ q = [..], duration = .. }, ..]`.
+    pub joint_points: Option<Vec<JointWaypoint>>,
+    /// cartesian_waypoints: `[{ position = [..], pitch = .., roll = .., duration = .. }, ..]`.
+    pub points: Option<Vec<CartesianWaypoint>>,
+    /// waypoints: `quintic`, `trapezoidal` or `step`.
+    pub scaling: Option<TimeScaling>,
+}
+
+/// The motion kinds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum KindName {
+    /// A straight line at constant speed.
+    Line,
+    /// center + radius (cos(omega t + phase) u + sin(omega t + phase) v).
+    Circle,
+    /// Constant joint rates until the first limit (seed 4.4).
+    JointVelocity,
+    /// Joint-space waypoints.
+    JointWaypoints,
+    /// Cartesian waypoints.
+    CartesianWaypoints,
+}
+
+impl KindName {
+    fn name(self) -> &'static str {
+        match self {
+            KindName::Line => "line",
+            KindName::Circle => "circle",
+            KindName::JointVelocity => "joint_velocity",
+            KindName::JointWaypoints => "joint_waypoints",
+            KindName::CartesianWaypoints => "cartesian_waypoints",
+        }
+    }
+
+    fn keys(self) -> &'static [&'static str] {
+        match self {
+            KindName::Line => &["start", "end", "duration", "pitch", "roll"],
+            KindName::Circle => &[
+                "center", "radius", "u", "v", "omega", "phase", "duration", "pitch", "roll",
+            ],
+            KindName::JointVelocity => &["qdot", "max_duration"],
+            KindName::JointWaypoints => &["joint_points", "scaling"],
+            KindName::CartesianWaypoints => &["points", "scaling"],
+        }
+    }
+}
+
+/// Frame of a motion's coordinates.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Frame {
+    /// Frame 0, on the mounting surface.
+    #[default]
+    Base,
+    /// z measured from the shoulder axis (the seed's convention).
+    Shoulder,
+}
+
+/// A pitch law in a scenario: a number, `"max_workspace"`, or `{ sine = {..} }`.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
+#[serde(untagged)]
+pub enum PitchEntry {
+    /// Constant pitch (rad).
+    Constant(f32),
+    /// `"max_workspace"`.
+    Named(NamedPitch),
+    /// `{ sine = { offset, amplitude, omega } }`.
+    Sine {
+        /// The law.
+        sine: Periodic,
+    },
+}
+
+/// The named pitch laws.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum NamedPitch {
+    /// The seed's equation 7 in frame 0.
+    MaxWorkspace,
+}
+
+/// A roll law: a number, `{ linear = { start, rate } }` or `{ sine = {..} }`.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
+#[serde(untagged)]
+pub enum RollEntry {
+    /// Constant roll (rad).
+    Constant(f32),
+    /// A ramp.
+    Linear {
+        /// The law.
+        linear: Ramp,
+    },
+    /// An oscillation.
+    Sine {
+        /// The law.
+        sine: Periodic,
+    },
+}
+
+/// offset + amplitude sin(omega t).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Periodic {
+    /// Mean (rad).
+    pub offset: f32,
+    /// Amplitude (rad).
+    pub amplitude: f32,
+    /// Angular frequency (rad/s).
+    pub omega: f32,
+}
+
+/// start + rate t.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Ramp {
+    /// At t = 0 (rad).
+    pub start: f32,
+    /// Rate (rad/s).
+    pub rate: f32,
+}
+
+fn pitch_of(p: &PitchEntry) -> Pitch {
+    match *p {
+        PitchEntry::Constant(x) => Pitch::Constant(x),
+        PitchEntry::Named(NamedPitch::MaxWorkspace) => Pitch::MaxWorkspace,
+        PitchEntry::Sine { sine } => Pitch::Sine {
+            offset: sine.offset,
+            amplitude: sine.amplitude,
+            omega: sine.omega,
+        },
+    }
+}
+
+fn roll_of(r: &RollEntry) -> Roll {
+    match *r {
+        RollEntry::Constant(x) => Roll::Linear {
+            start: x,
+            rate: 0.0,
+        },
+        RollEntry::Linear { linear } => Roll::Linear {
+            start: linear.start,
+            rate: linear.rate,
+        },
+        RollEntry::Sine { sine } => Roll::Sine {
+            offset: sine.offset,
+            amplitude: sine.amplitude,
+            omega: sine.omega,
+        },
+    }
+}
+
+fn need<T: Copy>(kind: KindName, key: &str, v: Option<T>) -> Result<T> {
+    v.ok_or_else(|| anyhow::anyhow!("kind \"{}\" needs `{key}`", kind.name()))
+}
+
+impl MotionEntry {
+    fn present(&self) -> [(&'static str, bool); 16] {
+        [
+            ("start", self.start.is_some()),
+            ("end", self.end.is_some()),
+            ("duration", self.duration.is_some()),
+            ("center", self.center.is_some()),
+            ("radius", self.radius.is_some()),
+            ("u", self.u.is_some()),
+            ("v", self.v.is_some()),
+            ("omega", self.omega.is_some()),
+            ("phase", self.phase.is_some()),
+            ("pitch", self.pitch.is_some()),
+            ("roll", self.roll.is_some()),
+            ("qdot", self.qdot.is_some()),
+            ("max_duration", self.max_duration.is_some()),
+            ("joint_points", self.joint_points.is_some()),
+            ("points", self.points.is_some()),
+            ("scaling", self.scaling.is_some()),
+        ]
+    }
+
+    /// The motion as the firmware receives it: frame 0, `MotionSpec`.
+    pub fn spec(&self, robot: &RobotDescription) -> Result<MotionSpec> {
+        let kind = self.kind;
+        for (key, set) in self.present() {
+            if set && !kind.keys().contains(&key) {
+                bail!(
+                    "`{key}` does not apply to kind \"{}\" (its keys: {})",
+                    kind.name(),
+                    kind.keys().join(", ")
+                );
+            }
+        }
+        let dz = match self.frame {
+            Frame::Base => 0.0,
+            Frame::Shoulder => robot.d1,
+        };
+        let lift = |p: [f32; 3]| [p[0], p[1], p[2] + dz];
+        let orientation = Orientation {
+            pitch: pitch_of(&self.pitch.unwrap_or(PitchEntry::Constant(0.0))),
+            roll: roll_of(&self.roll.unwrap_or(RollEntry::Constant(0.0))),
+        };
+        let too_many = |n: usize| anyhow::anyhow!("{n} waypoints: allowed 2 ..= {MAX_WAYPOINTS}");
+        Ok(match kind {
+            KindName::Line => MotionSpec::Line {
+                start: lift(need(kind, "start", self.start)?),
+                end: lift(need(kind, "end", self.end)?),
+                duration: need(kind, "duration", self.duration)?,
+                orientation,
+            },
+            KindName::Circle => MotionSpec::Circle {
+                center: lift(need(kind, "center", self.center)?),
+                radius: need(kind, "radius", self.radius)?,
+                u: need(kind, "u", self.u)?,
+                v: need(kind, "v", self.v)?,
+                omega: need(kind, "omega", self.omega)?,
+                phase: self.phase.unwrap_or(0.0),
+                duration: need(kind, "duration", self.duration)?,
+                orientation,
+            },
+            KindName::JointVelocity => MotionSpec::JointVelocity {
+                qdot: need(kind, "qdot", self.qdot)?,
+                max_duration: need(kind, "max_duration", self.max_duration)?,
+            },
+            KindName::JointWaypoints => {
+                let points = self.joint_points.as_ref().ok_or_else(|| {
+                    anyhow::anyhow!("kind \"joint_waypoints\" needs `joint_points`")
+                })?;
+                let mut v = heapless::Vec::new();
+                for p in points {
+                    v.push(*p).map_err(|_| too_many(points.len()))?;
+                }
+                MotionSpec::JointWaypoints {
+                    points: v,
+                    scaling: need(kind, "scaling", self.scaling)?,
+                }
+            }
+            KindName::CartesianWaypoints => {
+                let points = self.points.as_ref().ok_or_else(|| {
+                    anyhow::anyhow!("kind \"cartesian_waypoints\" needs `points`")
+                })?;
+                let mut v = heapless::Vec::new();
+                for p in points {
+                    let mut p = *p;
+                    p.position = lift(p.position);
+                    v.push(p).map_err(|_| too_many(points.len()))?;
+                }
+                MotionSpec::CartesianWaypoints {
+                    points: v,
+                    scaling: need(kind, "scaling", self.scaling)?,
+                }
+            }
+        })
+    }
+}
+
+fn range(key: &str, value: f64, lo: f64, hi: f64) -> Result<()> {
+    if !(value.is_finite() && value >= lo && value <= hi) {
+        bail!("`{key}` = {value} is out of range: allowed {lo} ..= {hi}");
+    }
+    Ok(())
+}
+
+impl Scenario {
+    /// Reads and validates a scenario file.
+    pub fn load(path: &Path) -> Result<Scenario> {
+        let text =
+            std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+        let name = path
+            .file_stem()
+            .and_then(|s| s.to_str())
+            .unwrap_or("scenario")
+            .to_string();
+        Self::parse(&name, &text).with_context(|| format!("scenario {}", path.display()))
+    }
+
+    /// Parses and validates scenario text.
+    pub fn parse(name: &str, text: &str) -> Result<Scenario> {
+        let mut s: Scenario = toml::from_str(text).map_err(|e| anyhow::anyhow!("{e}"))?;
+        s.name = name.to_string();
+        s.validate()?;
+        Ok(s)
+    }
+
+    fn validate(&self) -> Result<()> {
+        range(
+            "mount.pedestal_height",
+            self.mount.pedestal_height,
+            0.0,
+            0.5,
+        )?;
+        let f = &self.firmware;
+        range("firmware.control_period", f.control_period, 0.005, 0.1)?;
+        range("firmware.speed_scale", f64::from(f.speed_scale), 1e-3, 1.0)?;
+        range("firmware.lead", f64::from(f.lead), 0.0, 0.2)?;
+        range(
+            "firmware.limit_margin",
+            f64::from(f.limit_margin),
+            0.0,
+            0.35,
+        )?;
+        range("firmware.k_position", f64::from(f.k_position), 0.0, 1000.0)?;
+        range(
+            "firmware.k_orientation",
+            f64::from(f.k_orientation),
+            0.0,
+            1000.0,
+        )?;
+        range(
+            "firmware.watchdog_ticks",
+            f64::from(f.watchdog_ticks),
+            1.0,
+            1000.0,
+        )?;
+        let robot = Robot::<f64>::lynx();
+        for (i, (&q, (&lo, &hi))) in self
+            .plant
+            .start
+            .iter()
+            .zip(robot.lower.iter().zip(robot.upper.iter()))
+            .enumerate()
+        {
+            range(&format!("plant.start[{i}]"), q, lo, hi)?;
+        }
+        for (i, &e) in self.plant.calibration_error_deg.iter().enumerate() {
+            range(&format!("plant.calibration_error_deg[{i}]"), e, -20.0, 20.0)?;
+        }
+        if let Some(n) = self.plant.solver_iterations {
+            range("plant.solver_iterations", n as f64, 1.0, 16.0)?;
+        }
+        if let Some(g) = self.plant.servo_gain {
+            range("plant.servo_gain", g, 1.0, 5000.0)?;
+        }
+        let t = &self.tolerances;
+        range("tolerances.position_rms", t.position_rms, 0.0, 1.0)?;
+        range("tolerances.position_max", t.position_max, 0.0, 1.0)?;
+        range("tolerances.orientation_max", t.orientation_max, 0.0, 4.0)?;
+        range("tolerances.min_clearance", t.min_clearance, -1.0, 1.0)?;
+        if self.motions.is_empty() {
+            bail!("`motions` is empty: at least one [[motions]] is needed");
+        }
+        if self.environment.obstacles.len() > MAX_KEEP_OUT_BOXES {
+            bail!(
+                "`environment.obstacles` has {} entries: allowed 0 ..= {MAX_KEEP_OUT_BOXES}",
+                self.environment.obstacles.len()
+            );
+        }
+        for (i, o) in self.environment.obstacles.iter().enumerate() {
+            for (k, &c) in o.position.iter().enumerate() {
+                range(
+                    &format!("environment.obstacles[{i}].position[{k}]"),
+                    c,
+                    -5.0,
+                    5.0,
+                )?;
+            }
+        }
+        // Each motion must be one the firmware can build (its own parameter ranges).
+        let desc = RobotDescription::LYNX;
+        for (i, m) in self.motions.iter().enumerate() {
+            range(
+                &format!("motions[{i}].gripper"),
+                f64::from(m.gripper),
+                f64::from(desc.gripper[0]),
+                f64::from(desc.gripper[1]),
+            )?;
+            let spec = m.spec(&desc).with_context(|| format!("motions[{i}]"))?;
+            Motion::<f64>::new(&spec, &robot, &Joints::zeros())
+                .map_err(|e| anyhow::anyhow!("motions[{i}]: {e}"))?;
+        }
+        if let Some(Analysis::SingleJointTwist { joint, .. }) = &self.analysis {
+            range("analysis.joint", *joint as f64, 1.0, 5.0)?;
+        }
+        Ok(())
+    }
+
+    /// The load options of motion `i`.
+    pub fn load_options(&self, i: usize) -> LoadOptions {
+        let f = &self.firmware;
+        LoadOptions {
+            tracker: match f.tracker {
+                TrackerChoice::FeedForward => Tracker::FeedForward,
+                TrackerChoice::ResolvedRate => Tracker::ResolvedRate {
+                    k_position: f.k_position,
+                    k_orientation: f.k_orientation,
+                },
+            },
+            limit_margin: f.limit_margin,
+            speed_scale: f.speed_scale,
+            gripper: self.motions.get(i).map_or(0.0, |m| m.gripper),
+            lead: f.lead,
+            may_slow_down: f.may_slow_down,
+        }
+    }
+
+    /// The keep-out zones the firmware is told about, frame 0.
+    pub fn keep_out(&self) -> KeepOut {
+        let h = self.mount.pedestal_height;
+        let mut k = KeepOut {
+            floor_z: (self.environment.table && self.environment.floor_keep_out)
+                .then_some(-h as f32),
+            boxes: heapless::Vec::new(),
+        };
+        for o in self
+            .environment
+            .obstacles
+            .iter()
+            .filter(|o| o.known_to_firmware)
+        {
+            let half = match o.shape {
+                Shape::Box { half_extents } => half_extents,
+                Shape::Cylinder {
+                    radius,
+                    half_height,
+                } => [radius, radius, half_height],
+                Shape::Sphere { radius } => [radius; 3],
+            };
+            let c = [o.position[0], o.position[1], o.position[2] - h];
+            let b = Aabb {
+                min: [0, 1, 2].map(|i| (c[i] - half[i]) as f32),
+                max: [0, 1, 2].map(|i| (c[i] + half[i]) as f32),
+            };
+            // Validation bounds the count to the capacity.
+            let _ = k.boxes.push(b);
+        }
+        k
+    }
+
+    /// The plant configuration of this scenario.
+    pub fn plant_config(&self) -> PlantConfig {
+        let mut c = PlantConfig {
+            pedestal_height: self.mount.pedestal_height,
+            ..PlantConfig::default()
+        };
+        if !self.environment.table {
+            c.table = None;
+        }
+        c.obstacles = self
+            .environment
+            .obstacles
+            .iter()
+            .map(|o| Obstacle {
+                name: o.name.clone(),
+                shape: o.shape,
+                pose: lynx_plant::Pose::from_translation(o.position),
+            })
+            .collect();
+        c.start = self.plant.start;
+        if let Some(g) = self.plant.servo_gain {
+            for servo in c.servos.iter_mut().take(5) {
+                servo.gain = g;
+            }
+        }
+        if let Some(n) = self.plant.solver_iterations {
+            c.solver_iterations = n;
+        }
+        for (i, e) in self.plant.calibration_error_deg.iter().enumerate() {
+            // The servo's physical zero moves by e degrees: its pulse at zero angle shifts.
+            if let (Some(z), Some(r)) = (
+                c.calibration.zero_us.get_mut(i),
+                c.calibration.deg_per_us.get(i),
+            ) {
+                *z += e / r;
+            }
+        }
+        c
+    }
+}
+
+/// The scenario files in a folder, sorted by name.
+pub fn list(dir: &Path) -> Result<Vec<PathBuf>> {
+    let mut v: Vec<PathBuf> = std::fs::read_dir(dir)
+        .with_context(|| format!("reading {}", dir.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .collect();
+    v.sort();
+    Ok(v)
+}
+
+/// The folder of the shipped scenarios.
+pub fn shipped_dir() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenarios")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const LINE: &str = r#"
+title = "line"
+expected = "pass"
+[[motions]]
+kind = "line"
+frame = "shoulder"
+start = [0.3, -0.15, -0.1]
+end = [0.3, 0.0, 0.1]
+duration = 1.0
+"#;
+
+    #[test]
+    fn a_minimal_scenario_parses_with_defaults_and_the_shoulder_frame_adds_d1() {
+        let s = Scenario::parse("line", LINE).unwrap();
+        assert_eq!(s.mount.pedestal_height, 0.08);
+        let spec = s.motions[0].spec(&RobotDescription::LYNX).unwrap();
+        let MotionSpec::Line { start, .. } = spec else {
+            panic!()
+        };
+        assert!((start[2] - (-0.1 + 0.0762)).abs() < 1e-6);
+        assert_eq!(s.keep_out().floor_z, Some(-0.08));
+    }
+
+    #[test]
+    fn unknown_keys_are_named() {
+        let e = Scenario::parse(
+            "x",
+            &LINE.replace("duration = 1.0", "duration = 1.0\nspeed = 3"),
+        )
+        .unwrap_err();
+        let msg = format!("{e:#}");
+        assert!(msg.contains("unknown field `speed`"), "{msg}");
+        let e = Scenario::parse("x", &format!("{LINE}\n[mount]\nheight = 1")).unwrap_err();
+        assert!(format!("{e:#}").contains("unknown field `height`"), "{e:#}");
+    }
+
+    #[test]
+    fn bad_values_name_the_key_the_value_and_the_range() {
+        let e =
+            Scenario::parse("x", &format!("{LINE}\n[mount]\npedestal_height = 2.0")).unwrap_err();
+        assert_eq!(
+            format!("{e:#}"),
+            "`mount.pedestal_height` = 2 is out of range: allowed 0 ..= 0.5"
+        );
+        let e =
+            Scenario::parse("x", &LINE.replace("duration = 1.0", "duration = -1.0")).unwrap_err();
+        let msg = format!("{e:#}");
+        assert!(
+            msg.contains("motions[0]") && msg.contains("duration") && msg.contains("-1"),
+            "{msg}"
+        );
+        let e = Scenario::parse(
+            "x",
+            &LINE.replace("duration = 1.0", "duration = 1.0\nradius = 0.1"),
+        )
+        .unwrap_err();
+        assert!(
+            format!("{e:#}").contains("`radius` does not apply to kind \"line\""),
+            "{e:#}"
+        );
+        let e = Scenario::parse("x", &LINE.replace("duration = 1.0", "")).unwrap_err();
+        assert!(
+            format!("{e:#}").contains("kind \"line\" needs `duration`"),
+            "{e:#}"
+        );
+        let e = Scenario::parse("x", &LINE.replace("\"pass\"", "\"maybe\"")).unwrap_err();
+        assert!(format!("{e:#}").contains("maybe"), "{e:#}");
+    }
+
+    #[test]
+    fn every_shipped_scenario_loads() {
+        let files = list(&shipped_dir()).unwrap();
+        assert!(!files.is_empty());
+        for f in files {
+            Scenario::load(&f).unwrap();
+        }
+    }
+}

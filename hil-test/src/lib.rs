@@ -1,8 +1,9 @@
 //! `lynx-hil`: the firmware and the plant in lockstep, joined only through bytes.
 
 pub mod board;
-pub mod kin;
-pub mod record;
 pub mod harness;
+pub mod kin;
 pub mod port;
+pub mod record;
+pub mod report;
 pub mod scenario;

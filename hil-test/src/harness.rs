@@ -445,6 +445,32 @@ fn max_of(v: impl Iterator<Item = f64>) -> Option<f64> {
     v.fold(None, |m: Option<f64>, x| Some(m.map_or(x, |m| m.max(x))))
 }
 
+/// The summary of a scenario the harness could not run at all.
+pub fn error_summary(s: &Scenario, error: &str) -> Summary {
+    Summary {
+        name: s.name.clone(),
+        title: s.title.clone(),
+        seed_section: s.seed_section.clone(),
+        expected: s.expected.outcome(),
+        actual: Outcome::Fail,
+        passed: false,
+        notes: vec![format!("harness error: {error}")],
+        sim_time: 0.0,
+        wall_time: 0.0,
+        position_rms: None,
+        position_max: None,
+        orientation_max: None,
+        min_clearance: None,
+        contact_periods: 0,
+        limit_excursion: 0.0,
+        speed_ratio: 0.0,
+        ticks: (0, 0),
+        fault: None,
+        preflight: None,
+        metrics: BTreeMap::new(),
+    }
+}
+
 /// Runs one scenario to its record.
 pub fn run_scenario(scenario: &Scenario) -> Result<RunRecord> {
     let started = Instant::now();
@@ -757,9 +783,12 @@ fn analyse(
             }
         }
         Analysis::Singularity { max_speed_ratio } => {
+            // Cartesian commands only: joint-space ones (approaches) report no sigma.
             let moving: Vec<&Sample> = samples
                 .iter()
-                .filter(|x| x.state.starts_with("Running") && x.tool_ref.is_some())
+                .filter(|x| {
+                    x.state.starts_with("Running") && x.tool_ref.is_some() && x.sigma_min > 0.0
+                })
                 .collect();
             let (mut min_sigma, mut min_slow, mut at) = (f64::INFINITY, f64::INFINITY, None);
             for x in &moving {

@@ -7,3 +7,4 @@ pub mod port;
 pub mod record;
 pub mod report;
 pub mod scenario;
+pub mod suite;

@@ -1,28 +1,82 @@
 //! The `lynx-hil` command line: one subcommand per job, each a thin call into the library.
 
+use std::io::IsTerminal;
+use std::path::PathBuf;
 use std::process::ExitCode;
 
-use clap::{Parser, Subcommand};
-use lynx_hil::kin;
+use anyhow::Result;
+use clap::{Args, Parser, Subcommand};
+use lynx_hil::{kin, scenario, suite};
 
 /// Lynx arm firmware, tested in the loop against a physics plant.
+///
+/// Without a command, runs the whole shipped suite (the seed's experiments) and writes the
+/// report to `report/`.
 #[derive(Parser)]
 #[command(name = "lynx-hil", version, about)]
 struct Cli {
     #[command(subcommand)]
-    command: Command,
+    command: Option<Command>,
 }
 
 #[derive(Subcommand)]
 enum Command {
+    /// Run scenarios in the loop (firmware + virtual SSC-32 + plant) and write a report.
+    ///
+    /// Without SCENARIO, runs every shipped scenario. A SCENARIO is a TOML file or the name
+    /// of a shipped one (see `lynx-hil list`). Exits non-zero when any scenario misses its
+    /// expected outcome.
+    Run(RunArgs),
+    /// List the shipped scenarios with their seed section and expected outcome.
+    List,
     /// Inspect the firmware's kinematics: fk, jacobian, ik, ivk (tables or JSON lines).
     Kin(kin::KinArgs),
+}
+
+#[derive(Args, Default)]
+struct RunArgs {
+    /// Scenario files or shipped scenario names.
+    scenarios: Vec<PathBuf>,
+    /// Folder for the report (one folder per scenario, index.html, index.md).
+    #[arg(long, default_value = "report")]
+    out: PathBuf,
+}
+
+fn run(args: &RunArgs) -> Result<ExitCode> {
+    let files = suite::resolve(&args.scenarios)?;
+    let result = suite::run(&files, &args.out, std::io::stderr().is_terminal())?;
+    print!("{}", suite::print_summary(&result));
+    Ok(if result.all_passed() {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::FAILURE
+    })
+}
+
+fn list() -> Result<ExitCode> {
+    for f in scenario::list(&scenario::shipped_dir())? {
+        let s = scenario::Scenario::load(&f)?;
+        println!(
+            "{:<48} {:<7} {:<17} {}",
+            s.name,
+            s.seed_section,
+            s.expected.outcome().name(),
+            s.title
+        );
+    }
+    Ok(ExitCode::SUCCESS)
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match &cli.command {
-        Command::Kin(args) => kin::run(args),
+        None => run(&RunArgs {
+            out: PathBuf::from("report"),
+            ..RunArgs::default()
+        }),
+        Some(Command::Run(args)) => run(args),
+        Some(Command::List) => list(),
+        Some(Command::Kin(args)) => kin::run(args),
     };
     match result {
         Ok(code) => code,

@@ -259,8 +259,11 @@ pub struct Tolerances {
 
 impl Default for Tolerances {
     fn default() -> Self {
+        // 2 mm RMS, 3 mm max: what the default servo model allows at the seed's speeds (it
+        // sags ~0.6-1 mm at rest under gravity, and the SSC-32's 20 ms frames make a
+        // staircase the servos ripple on); see the README.
         Tolerances {
-            position_rms: 0.001,
+            position_rms: 0.002,
             position_max: 0.003,
             orientation_max: 0.05,
             min_clearance: 0.0,

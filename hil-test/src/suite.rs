@@ -1,0 +1,128 @@
+//! Running scenarios as a suite: the shipped ones or those named, with a progress bar,
+//! a report per scenario, the index page and the summary table.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use indicatif::{ProgressBar, ProgressStyle};
+
+use crate::harness::run_scenario;
+use crate::record::{Outcome, Summary};
+use crate::report::{summary_table, summary_totals, write_index, write_run};
+use crate::scenario::{Scenario, list, shipped_dir};
+
+/// What a suite run produced.
+pub struct SuiteResult {
+    /// One summary per scenario, in order.
+    pub summaries: Vec<Summary>,
+    /// The index page.
+    pub index: PathBuf,
+    /// Wall time of the whole run (s).
+    pub wall_time: f64,
+}
+
+impl SuiteResult {
+    /// True when every scenario met its expected outcome.
+    pub fn all_passed(&self) -> bool {
+        self.summaries.iter().all(|s| s.passed)
+    }
+}
+
+/// The scenario files to run: the named ones, or every shipped one.
+pub fn resolve(names: &[PathBuf]) -> Result<Vec<PathBuf>> {
+    if names.is_empty() {
+        return list(&shipped_dir());
+    }
+    names
+        .iter()
+        .map(|n| {
+            if n.exists() {
+                return Ok(n.clone());
+            }
+            // A bare name refers to a shipped scenario.
+            let shipped = shipped_dir().join(n).with_extension("toml");
+            if shipped.exists() {
+                Ok(shipped)
+            } else {
+                anyhow::bail!(
+                    "no scenario `{}` (neither a file nor one of `lynx-hil list`)",
+                    n.display()
+                )
+            }
+        })
+        .collect()
+}
+
+/// Runs `files`, writing reports under `out`; `progress` shows a bar on the terminal.
+pub fn run(files: &[PathBuf], out: &Path, progress: bool) -> Result<SuiteResult> {
+    let started = Instant::now();
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let scenarios: Vec<Scenario> = files
+        .iter()
+        .map(|f| Scenario::load(f))
+        .collect::<Result<_>>()?;
+    let bar = if progress {
+        ProgressBar::new(scenarios.len() as u64)
+    } else {
+        ProgressBar::hidden()
+    };
+    if let Ok(style) = ProgressStyle::with_template("{bar:30} {pos}/{len} {msg}") {
+        bar.set_style(style);
+    }
+    let mut summaries = Vec::new();
+    for s in &scenarios {
+        bar.set_message(s.name.clone());
+        let record = match run_scenario(s) {
+            Ok(r) => r,
+            Err(e) => {
+                // A harness error is a failed scenario with its reason, not a lost suite.
+                let mut summary = crate::harness::error_summary(s, &format!("{e:#}"));
+                summary.wall_time = 0.0;
+                crate::record::RunRecord {
+                    summary,
+                    samples: Vec::new(),
+                    paths: Default::default(),
+                }
+            }
+        };
+        write_run(out, &record).with_context(|| format!("writing the report of {}", s.name))?;
+        summaries.push(record.summary);
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    let index = write_index(out, &summaries)?;
+    Ok(SuiteResult {
+        summaries,
+        index,
+        wall_time: started.elapsed().as_secs_f64(),
+    })
+}
+
+/// The text printed at the end of a run.
+pub fn print_summary(result: &SuiteResult) -> String {
+    let mut s = summary_table(&result.summaries);
+    s.push('\n');
+    s.push_str(&summary_totals(&result.summaries));
+    s.push_str(&format!(
+        "\nwall time {:.1} s; report: {}\n",
+        result.wall_time,
+        result.index.display()
+    ));
+    for sum in result.summaries.iter().filter(|s| !s.passed) {
+        s.push_str(&format!(
+            "\n{}: expected {}, got {}\n",
+            sum.name,
+            sum.expected.name(),
+            if sum.actual == Outcome::Fail {
+                "fail"
+            } else {
+                sum.actual.name()
+            }
+        ));
+        for n in &sum.notes {
+            s.push_str(&format!("  - {n}\n"));
+        }
+    }
+    s
+}

@@ -1,6 +1,10 @@
 //! `lynx-hil`: the firmware and the plant in lockstep, joined only through bytes.
 
 pub mod board;
+pub mod harness;
 pub mod kin;
+pub mod port;
 pub mod record;
 pub mod report;
+pub mod scenario;
+pub mod suite;

@@ -214,7 +214,12 @@ fn wide_range<T: Real>() -> bool {
 }
 
 fn dot<T: Real, const N: usize>(a: &[T; N], b: &[T; N]) -> T {
-    a.iter().zip(b).fold(T::zero(), |acc, (&x, &y)| acc + x * y)
+    // Started from the first product rather than from zero: one dependent addition fewer.
+    a.iter()
+        .zip(b)
+        .map(|(&x, &y)| x * y)
+        .reduce(|acc, p| acc + p)
+        .unwrap_or_else(T::zero)
 }
 
 fn amax<T: Real, const N: usize>(v: &[T; N]) -> T {
@@ -662,12 +667,15 @@ pub fn solve<T: Real>(
         }
         None => (None, 6),
     };
+    let weighted: [[T; 6]; JOINTS];
+    let weighted_xi: [T; 6];
     let (jw, xw) = match &sw {
-        Some(sw) => (
-            cols.map(|c| core::array::from_fn(|r| sw[r] * c[r])),
-            core::array::from_fn(|r| sw[r] * x[r]),
-        ),
-        None => (*cols, x),
+        Some(sw) => {
+            weighted = cols.map(|c| core::array::from_fn(|r| sw[r] * c[r]));
+            weighted_xi = core::array::from_fn(|r| sw[r] * x[r]);
+            (&weighted, &weighted_xi)
+        }
+        None => (cols, &x),
     };
 
     let (qdot, sigma, lambda): ([T; JOINTS], T, T) = if active >= JOINTS {
@@ -681,8 +689,8 @@ pub fn solve<T: Real>(
                 a[c][r] = d;
             }
         }
-        screen_inputs(&a, &xw, &x, cols)?;
-        let b = jw.map(|c| dot(&c, &xw));
+        screen_inputs(&a, xw, &x, cols)?;
+        let b = jw.map(|c| dot(&c, xw));
         let (sigma, lambda, q) = conditioned_solve(&a, &b, config, &mut ws.joint_space)?;
         (q, sigma, lambda)
     } else {
@@ -697,7 +705,7 @@ pub fn solve<T: Real>(
                 a[c][r] = d;
             }
         }
-        screen_inputs(&a, &xw, &x, cols)?;
+        screen_inputs(&a, xw, &x, cols)?;
         let big = (0..6).fold(T::one(), |t, i| t + a[i][i]);
         if let Some(sw) = &sw {
             for i in 0..6 {
@@ -706,34 +714,32 @@ pub fn solve<T: Real>(
                 }
             }
         }
-        let (sigma, lambda, y) = conditioned_solve(&a, &xw, config, &mut ws.task_space)?;
+        let (sigma, lambda, y) = conditioned_solve(&a, xw, config, &mut ws.task_space)?;
         (jw.map(|c| dot(&c, &y)), sigma, lambda)
     };
 
-    // xi - J qdot, unweighted; then weighted for the relative residual.
-    let residual: [T; 6] = core::array::from_fn(|r| {
-        x[r] - (0..JOINTS).fold(T::zero(), |s, c| s + cols[c][r] * qdot[c])
+    // xi - J qdot, unweighted (then weighted for the relative residual), column by column:
+    // each step is one independent update of all six rows.
+    let residual: [T; 6] = cols.iter().zip(&qdot).fold(x, |acc, (c, &q)| {
+        core::array::from_fn(|r| acc[r] - c[r] * q)
     });
     let rw = match &sw {
         Some(sw) => core::array::from_fn(|r| sw[r] * residual[r]),
         None => residual,
     };
-    let denom = amax(&xw);
+    let denom = amax(xw);
     let relative_residual = if denom > T::zero() {
-        // Ratio of norms computed on scaled vectors (fixed-point range); |rw| <= |xw| for a
-        // (damped) least-squares residual, so the ratio of the squares stays in range too.
-        // Floating point multiplies by the reciprocal (unless denom is so small that it
-        // overflows); fixed point divides, as 1/denom may be out of its range.
-        let reciprocal = if wide_range::<T>() {
-            Some(T::one() / denom).filter(|&r| is_finite(r))
+        let xx = dot(xw, xw);
+        if wide_range::<T>() && xx > from_f64(1e-30) && xx < from_f64(1e30) {
+            // Floating point needs no scaling while the squares stay well inside its range.
+            (dot(&rw, &rw) / xx).sqrt()
         } else {
-            None
-        };
-        let (rs, xs) = match reciprocal {
-            Some(r) => (rw.map(|v| v * r), xw.map(|v| v * r)),
-            None => (rw.map(|v| v / denom), xw.map(|v| v / denom)),
-        };
-        sqrt(dot(&rs, &rs) / dot(&xs, &xs))
+            // Ratio of norms computed on scaled vectors (fixed-point range); |rw| <= |xw| for
+            // a (damped) least-squares residual, so the ratio of the squares stays in range.
+            let rs = rw.map(|v| v / denom);
+            let xs = xw.map(|v| v / denom);
+            sqrt(dot(&rs, &rs) / dot(&xs, &xs))
+        }
     } else {
         T::zero()
     };

@@ -945,6 +945,197 @@ mod tests {
         assert_eq!(s.quality, Quality::Exact);
     }
 
+    /// J^T J (N = 5) or J J^T (N = 6) of a random in-limit configuration, plus a small
+    /// random diagonal.
+    fn random_spd<const N: usize>(seed: &mut u64) -> SMatrix<f64, N, N> {
+        let r = Robot::<f64>::lynx();
+        let mut next = || {
+            *seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (*seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let q = Joints::from_fn(|i, _| r.lower[i] + (r.upper[i] - r.lower[i]) * next());
+        let j = jacobian(&r, &q);
+        let (jtj, jjt) = (j.transpose() * j, j * j.transpose());
+        let d: [f64; 6] = core::array::from_fn(|_| 0.01 * next());
+        SMatrix::from_fn(|i, k| {
+            let g = if N == 5 { jtj[(i, k)] } else { jjt[(i, k)] };
+            if i == k { g + d[i] } else { g }
+        })
+    }
+
+    fn rows<const N: usize>(a: &SMatrix<f64, N, N>) -> [[f64; N]; N] {
+        core::array::from_fn(|i| core::array::from_fn(|k| a[(i, k)]))
+    }
+
+    fn factors_solve_as_nalgebra<const N: usize>(seed: &mut u64, trial: usize) {
+        let a = random_spd::<N>(seed);
+        let shift = 1e-3 * (trial % 3) as f64;
+        let b = SVector::<f64, N>::from_fn(|i, _| 0.3 - 0.1 * i as f64);
+        let want = Cholesky::new(a + SMatrix::<f64, N, N>::identity() * shift)
+            .unwrap()
+            .solve(&b);
+        let scale = want.amax();
+        let check = |got: &[f64; N], what: &str| {
+            for (i, g) in got.iter().enumerate() {
+                assert!(
+                    (g - want[i]).abs() < 1e-10 * scale,
+                    "{what} N={N} trial {trial}: {got:?} vs {want}"
+                );
+            }
+        };
+        let m = rows(&a);
+        let rhs: [f64; N] = core::array::from_fn(|i| b[i]);
+        let mut x = rhs;
+        Factor::new(&m, shift).unwrap().solve_mut(&mut x);
+        check(&x, "L L^T");
+        let ldl = Ldl::new(&m, shift).unwrap();
+        let mut x = rhs;
+        ldl.solve_mut(&mut x);
+        check(&x, "L D L^T");
+        // The paired solve gives each right-hand side exactly what a single one does.
+        let other: [f64; N] = core::array::from_fn(|i| 1.0 - 0.4 * i as f64);
+        let (mut y, mut z) = (rhs, other);
+        ldl.solve2_mut(&mut y, &mut z);
+        let mut z1 = other;
+        ldl.solve_mut(&mut z1);
+        assert_eq!((y, z), (x, z1));
+    }
+
+    #[test]
+    fn array_factors_solve_as_nalgebra_cholesky_does() {
+        let mut seed = 5u64;
+        for trial in 0..100 {
+            factors_solve_as_nalgebra::<5>(&mut seed, trial);
+            factors_solve_as_nalgebra::<6>(&mut seed, trial);
+        }
+        // Not positive definite: both refuse, as nalgebra does.
+        let mut m = [[0.0; 5]; 5];
+        for (i, row) in m.iter_mut().enumerate() {
+            row[i] = 1.0;
+        }
+        m[3][3] = -1e-9;
+        assert!(Factor::new(&m, 0.0).is_none());
+        assert!(Ldl::new(&m, 0.0).is_none());
+        assert!(Ldl::new(&m, 1e-3).is_some());
+    }
+
+    #[test]
+    fn unshifted_and_shifted_inverse_iterations_agree_on_the_smallest_eigenvalue() {
+        // The floating-point path (L D L^T of J^T J itself) against the fixed-point one
+        // (shifted L L^T), both run to convergence, and against the eigenvalues.
+        let mut seed = 17u64;
+        for _ in 0..200 {
+            let a = random_spd::<5>(&mut seed);
+            let m = rows(&a);
+            let want = a.symmetric_eigenvalues().min();
+            let mut v1 = Workspace::<f64>::new().joint_space;
+            let mut v2 = v1;
+            let (unshifted, u) = Ldl::new(&m, 0.0)
+                .unwrap()
+                .smallest_eigenvalue_and_solve(80, &mut v1, &[1.0, 2.0, 3.0, 4.0, 5.0])
+                .unwrap();
+            let shifted = smallest_eigenvalue_shifted(&m, 1e-4, 80, &mut v2);
+            assert!(
+                (unshifted - want).abs() < 1e-9 * (1.0 + want),
+                "{unshifted} vs {want}"
+            );
+            assert!(
+                (shifted - want).abs() < 1e-9 * (1.0 + want),
+                "{shifted} vs {want}"
+            );
+            // The solve that rode along is a^-1 rhs.
+            let back = a * SVector::<f64, 5>::from_column_slice(&u);
+            for (i, x) in back.iter().enumerate() {
+                assert!(
+                    (x - (i + 1) as f64).abs() < 1e-9 * (1.0 + u[i].abs()),
+                    "{back}"
+                );
+            }
+            // Both leave a unit eigenvector behind.
+            let n1 = v1.iter().map(|x| x * x).sum::<f64>();
+            assert!((n1 - 1.0).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn f32_damped_solve_at_the_singular_elbow_falls_back_and_stays_bounded() {
+        // In f32 the unshifted factor of the rank-4 J^T J either fails or is tiny-pivoted:
+        // either way sigma comes out near zero and the full damping applies.
+        let q = [0.0f32, 0.5, -core::f32::consts::FRAC_PI_2, 0.3, 0.0];
+        let j = jacobian(&Robot::<f32>::lynx(), &Joints::from_row_slice(&q));
+        let xi = Twist::from_row_slice(&[0.1f32, 0.0, 0.05, 0.0, 0.2, 0.0]);
+        let s = solve(&j, &xi, &SolverConfig::damped(), &mut Workspace::new()).unwrap();
+        assert!(s.sigma_min < 1e-3, "{}", s.sigma_min);
+        assert!((s.damping - 0.02).abs() < 1e-5, "{}", s.damping);
+        assert!(s.qdot.norm() <= xi.norm() / (2.0 * 0.02) * 1.001);
+        assert_eq!(s.quality, Quality::Infeasible);
+    }
+
+    #[test]
+    fn every_non_finite_entry_is_reported_at_its_index_xi_first() {
+        let j0 = j_at([0.3, 0.2, 0.4, -0.5, 0.7]);
+        let xi0 = Twist::from_row_slice(&[0.05, -0.02, 0.03, 0.1, 0.0, 0.2]);
+        let position_only = SolverConfig {
+            weights: Some(SVector::from_row_slice(&[1.0, 1.0, 1.0, 0.0, 0.0, 0.0])),
+            ..SolverConfig::damped()
+        };
+        for cfg in [
+            SolverConfig::damped(),
+            SolverConfig::least_squares(),
+            position_only,
+        ] {
+            for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+                for index in 0..30 {
+                    let mut j = j0;
+                    j[index] = bad;
+                    let mut ws = Workspace::new();
+                    assert_eq!(
+                        solve(&j, &xi0, &cfg, &mut ws),
+                        Err(SolveError::NotFinite {
+                            field: "jacobian",
+                            index
+                        })
+                    );
+                    // Refused before the warm-start vector is touched.
+                    assert_eq!(ws, Workspace::new());
+                }
+                for index in 0..6 {
+                    let mut xi = xi0;
+                    xi[index] = bad;
+                    let mut j = j0;
+                    j[29 - index] = bad;
+                    assert_eq!(
+                        solve(&j, &xi, &cfg, &mut Workspace::new()),
+                        Err(SolveError::NotFinite { field: "xi", index })
+                    );
+                }
+            }
+        }
+        // A bad xi is named before a bad weight, a bad weight before the arithmetic.
+        let mut xi = xi0;
+        xi[2] = f64::NAN;
+        let negative = SolverConfig {
+            weights: Some(SVector::from_row_slice(&[1.0, -1.0, 1.0, 1.0, 1.0, 1.0])),
+            ..SolverConfig::damped()
+        };
+        assert_eq!(
+            solve(&j0, &xi, &negative, &mut Workspace::new()),
+            Err(SolveError::NotFinite {
+                field: "xi",
+                index: 2
+            })
+        );
+        assert_eq!(
+            solve(&j0, &xi0, &negative, &mut Workspace::new()),
+            Err(SolveError::NegativeWeight {
+                index: 1,
+                value: -1.0
+            })
+        );
+    }
+
     #[test]
     fn non_finite_input_is_a_typed_error() {
         let j = j_at([0.0; 5]);

@@ -1,6 +1,6 @@
 //! The `lynx-hil` command line: one subcommand per job, each a thin call into the library.
 
-use std::io::IsTerminal;
+use std::io::{IsTerminal, Write};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -45,7 +45,7 @@ struct RunArgs {
 fn run(args: &RunArgs) -> Result<ExitCode> {
     let files = suite::resolve(&args.scenarios)?;
     let result = suite::run(&files, &args.out, std::io::stderr().is_terminal())?;
-    print!("{}", suite::print_summary(&result));
+    out(&suite::print_summary(&result))?;
     Ok(if result.all_passed() {
         ExitCode::SUCCESS
     } else {
@@ -53,17 +53,27 @@ fn run(args: &RunArgs) -> Result<ExitCode> {
     })
 }
 
+/// Writes to stdout; a reader that went away (`| head`) ends the output quietly.
+fn out(text: &str) -> Result<()> {
+    match std::io::stdout().lock().write_all(text.as_bytes()) {
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
+        other => Ok(other?),
+    }
+}
+
 fn list() -> Result<ExitCode> {
+    let mut text = String::new();
     for f in scenario::list(&scenario::shipped_dir())? {
         let s = scenario::Scenario::load(&f)?;
-        println!(
-            "{:<48} {:<7} {:<17} {}",
+        text.push_str(&format!(
+            "{:<48} {:<7} {:<17} {}\n",
             s.name,
             s.seed_section,
             s.expected.outcome().name(),
             s.title
-        );
+        ));
     }
+    out(&text)?;
     Ok(ExitCode::SUCCESS)
 }
 

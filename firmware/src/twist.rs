@@ -9,9 +9,13 @@
 //! singularity) or [`Quality::Infeasible`] (the twist is not one this arm can make).
 //!
 //! Everything runs through a Cholesky factorisation (no SVD), so it works in fixed point.
-//! The smallest singular value comes from inverse iteration on the shifted normal matrix,
-//! warm-started from the previous call's eigenvector kept in a [`Workspace`] (the per-call
-//! data of a model/data split: nothing here allocates).
+//! The smallest singular value comes from inverse iteration, warm-started from the previous
+//! call's eigenvector kept in a [`Workspace`] (the per-call data of a model/data split:
+//! nothing here allocates). In floating point the iteration runs on an L D L^T factor of
+//! the normal matrix itself, which also solves the undamped problem, so a call away from
+//! singularities factors once; fixed point, whose range cannot hold that inverse, iterates
+//! on the shifted matrix with L L^T and factors again for the solve. The factors are
+//! hand-written on fixed-size arrays (5x5 or 6x6), with no generic-matrix overhead.
 
 #![allow(
     clippy::neg_cmp_op_on_partial_ord,

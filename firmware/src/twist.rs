@@ -181,7 +181,7 @@ impl fmt::Display for SolveError {
 /// eigenvalue, which warm-starts the next inverse iteration.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Workspace<T: Real> {
-    // Unit vectors (start vectors or results of `normalize`): the next iteration starts
+    // Unit vectors (the start vectors or normalised iterates): the next iteration starts
     // from them as they are.
     joint_space: [T; JOINTS],
     task_space: [T; 6],

@@ -344,9 +344,8 @@ macro_rules! unrolled {
 
 /// L D L^T = a of a symmetric positive definite matrix, L unit lower triangular: the
 /// floating-point path. One division per pivot and no square root, so the chain of
-/// dependent operations through the factorisation is short; every loop runs over the
-/// whole dimension (entries outside the triangle are exact zeros), so the compiler unrolls
-/// and vectorises them.
+/// dependent operations through the factorisation is short; the pivot loops are written
+/// out (see `unrolled!`), so every triangular loop has constant bounds and unrolls.
 struct Ldl<T, const N: usize> {
     /// L by rows: `rows[i][k]` = L_ik for k < i, zero elsewhere (the unit diagonal implied).
     rows: [[T; N]; N],
@@ -356,6 +355,10 @@ struct Ldl<T, const N: usize> {
     inv_d: [T; N],
 }
 
+#[allow(
+    clippy::needless_range_loop,
+    reason = "triangular loops: the index bounds are the algorithm"
+)]
 impl<T: Real, const N: usize> Ldl<T, N> {
     /// `None` where a pivot is not positive (the matrix is not numerically positive definite).
     #[inline(always)]
@@ -373,16 +376,18 @@ impl<T: Real, const N: usize> Ldl<T, N> {
             let dj = m[j][j];
             ok &= dj > zero;
             let r = T::one() / dj;
-            // Row j of the complement past the diagonal (its column j, by symmetry).
-            let c: [T; N] = core::array::from_fn(|k| if k > j { m[j][k] } else { zero });
-            let l = c.map(|x| x * r);
-            for (row, &li) in m.iter_mut().zip(&l) {
-                for (e, &ck) in row.iter_mut().zip(&c) {
-                    *e -= li * ck;
+            inv_d[j] = r;
+            // Column j of L from the complement's column j (its row j, by symmetry), then
+            // the rank-1 update of the trailing block.
+            for i in j + 1..N {
+                cols[j][i] = m[j][i] * r;
+            }
+            for i in j + 1..N {
+                let li = cols[j][i];
+                for k in j + 1..N {
+                    m[i][k] -= li * m[j][k];
                 }
             }
-            cols[j] = l;
-            inv_d[j] = r;
         });
         if !ok {
             return None;
@@ -396,8 +401,8 @@ impl<T: Real, const N: usize> Ldl<T, N> {
     fn forward(&self, x: &mut [T; N]) {
         unrolled!(N, |k| {
             let xk = x[k];
-            for (xi, &l) in x.iter_mut().zip(&self.cols[k]) {
-                *xi -= l * xk;
+            for i in k + 1..N {
+                x[i] -= self.cols[k][i] * xk;
             }
         });
     }
@@ -407,8 +412,8 @@ impl<T: Real, const N: usize> Ldl<T, N> {
     fn back(&self, x: &mut [T; N]) {
         unrolled!(rev N, |i| {
             let xi = x[i];
-            for (xk, &l) in x.iter_mut().zip(&self.rows[i]) {
-                *xk -= l * xi;
+            for k in 0..i {
+                x[k] -= self.rows[i][k] * xi;
             }
         });
     }
@@ -429,9 +434,9 @@ impl<T: Real, const N: usize> Ldl<T, N> {
     fn solve2_mut(&self, x: &mut [T; N], y: &mut [T; N]) {
         unrolled!(N, |k| {
             let (xk, yk) = (x[k], y[k]);
-            for ((xi, yi), &l) in x.iter_mut().zip(y.iter_mut()).zip(&self.cols[k]) {
-                *xi -= l * xk;
-                *yi -= l * yk;
+            for i in k + 1..N {
+                x[i] -= self.cols[k][i] * xk;
+                y[i] -= self.cols[k][i] * yk;
             }
         });
         for ((xi, yi), &r) in x.iter_mut().zip(y.iter_mut()).zip(&self.inv_d) {
@@ -440,9 +445,9 @@ impl<T: Real, const N: usize> Ldl<T, N> {
         }
         unrolled!(rev N, |i| {
             let (xi, yi) = (x[i], y[i]);
-            for ((xk, yk), &l) in x.iter_mut().zip(y.iter_mut()).zip(&self.rows[i]) {
-                *xk -= l * xi;
-                *yk -= l * yi;
+            for k in 0..i {
+                x[k] -= self.rows[i][k] * xi;
+                y[k] -= self.rows[i][k] * yi;
             }
         });
     }

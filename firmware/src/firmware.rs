@@ -445,7 +445,9 @@ impl<T: Real> Firmware<T> {
                 let time_ms = if cmd.step {
                     None
                 } else {
-                    Some((self.config.control_period_us / 1000).clamp(1, 65535) as u16)
+                    // Rounded up: a T shorter than the period would run the period's
+                    // rate-limited step faster than the limit.
+                    Some(self.config.control_period_us.div_ceil(1000).clamp(1, 65535) as u16)
                 };
                 self.servo_write(
                     &ServoCommand::Move {
@@ -845,7 +847,10 @@ impl<T: Real> Firmware<T> {
                     );
                 }
             } else if !self.outputs_on {
-                // Power-up: the servos are limp; start from where the arm is.
+                // Power-up: the servos are limp; start from where the arm is. Bounded on the
+                // wire first: a fixed-point scalar overflows converting a huge finite angle.
+                let fb = fb
+                    .map(|x| x.clamp(-crate::trajectory::MAX_ANGLE, crate::trajectory::MAX_ANGLE));
                 let q = Joints::from_fn(|i, _| from_f32(fb.get(i).copied().unwrap_or(0.0)));
                 self.q_cmd = self.robot.clamp_to_limits(&q);
             }

@@ -50,6 +50,9 @@ pub const STOP_TIME: f32 = 0.25;
 pub const APPROACH_SPEED: f32 = 0.5;
 /// A motion starts without an approach when every joint is this close to its start (rad).
 pub const AT_START: f32 = 1e-3;
+/// Largest joint feedback error from the last target sent before a [`Fault::Tracking`] (rad):
+/// about 3 periods at the speed limits, far beyond the servos' normal lag.
+pub const TRACKING_LIMIT: f32 = 0.15;
 /// Replies kept to answer a retransmitted request without acting twice.
 pub const REMEMBERED_REPLIES: usize = 4;
 
@@ -848,6 +851,27 @@ impl<T: Real> Firmware<T> {
                 // Power-up: the servos are limp; start from where the arm is.
                 let q = Joints::from_fn(|i, _| from_f32(fb.get(i).copied().unwrap_or(0.0)));
                 self.q_cmd = self.robot.clamp_to_limits(&q);
+            } else if self.state == State::Running {
+                // A servo that stalls, goes limp or is blocked by something the firmware
+                // does not know about shows as feedback straying from what was sent.
+                let limit = TRACKING_LIMIT;
+                let worst = fb
+                    .iter()
+                    .zip(self.servo_q.iter())
+                    .enumerate()
+                    .map(|(j, (&m, &c))| (j, (m - to_f32(c)).abs()))
+                    .fold((0, 0.0f32), |a, b| if b.1 > a.1 { b } else { a });
+                if worst.1 > limit {
+                    self.enter_fault(
+                        Fault::Tracking {
+                            joint: worst.0 as u8,
+                            error: worst.1,
+                            limit,
+                        },
+                        host,
+                        servo,
+                    );
+                }
             }
         }
         if self.state == State::Running {

@@ -419,3 +419,33 @@ fn feedback_before_the_first_move_is_adopted_as_the_starting_position() {
     assert!((s.q_cmd[2] + 0.3).abs() < 1e-6);
     assert!(b.servo.is_empty(), "outputs stay off until a move");
 }
+
+#[test]
+fn feedback_far_from_the_command_is_a_tracking_fault() {
+    let mut b = Bench::new();
+    let (id, _) = b.load(seed_line());
+    b.request(Request::Start);
+    for _ in 0..80 {
+        b.tick();
+    }
+    // The arm reports it is still at q = 0 (a servo stalled or went limp).
+    b.seq += 1;
+    let env = Envelope {
+        id: 0,
+        request: Request::Tick {
+            seq: b.seq,
+            time_us: 0,
+            feedback: Some([0.0; 5]),
+        },
+    };
+    let r = b.poll(&Bench::frame(&env));
+    assert!(
+        matches!(b.fw.fault(), Some(Fault::Tracking { .. })),
+        "{:?}",
+        b.fw.fault()
+    );
+    assert!(
+        r.iter()
+            .any(|x| matches!(x, Reply::NotExecuted { id: i, .. } if *i == id))
+    );
+}

@@ -26,6 +26,7 @@ use lynx_firmware::trajectory::{Motion, Sample as RefSample, Trajectory};
 use lynx_plant::{DT, PhysicalCalibration, Plant};
 
 use crate::board::VirtualSsc32;
+use crate::faults::Injector;
 use crate::port::{FirmwarePort, in_process};
 use crate::record::{Outcome, RunRecord, Sample, Summary};
 use crate::scenario::{Analysis, Expected, Scenario};
@@ -70,6 +71,12 @@ impl Host {
         self.next_id = self.next_id.wrapping_add(1).max(1);
         self.push(&Envelope { id, request })?;
         Ok(id)
+    }
+
+    /// Queues a retransmission of request `id` (same id: the firmware answers it again
+    /// without acting twice).
+    pub fn resend(&mut self, id: u16, request: Request) -> Result<()> {
+        self.push(&Envelope { id, request })
     }
 
     /// Queues the tick of the next period.
@@ -139,6 +146,16 @@ struct Run<'a> {
     contact_names: BTreeMap<String, usize>,
     reference: Option<Motion<f64>>,
     notes: Vec<String>,
+    injector: Injector,
+    /// Periods run so far.
+    periods: u64,
+    /// The period in which the first timed fault struck.
+    fault_period: Option<u64>,
+    /// The period in which it was detected.
+    detected_period: Option<u64>,
+    reset_done: bool,
+    /// Whether a Status arrived this period (a lost one leaves the last, stale).
+    fresh_status: bool,
 }
 
 fn joints(a: &[f64; 5]) -> Joints<f64> {
@@ -190,6 +207,12 @@ impl<'a> Run<'a> {
             contact_names: BTreeMap::new(),
             reference: None,
             notes: Vec::new(),
+            injector: Injector::new(&scenario.faults),
+            periods: 0,
+            fault_period: None,
+            detected_period: None,
+            reset_done: false,
+            fresh_status: false,
         })
     }
 
@@ -220,18 +243,62 @@ impl<'a> Run<'a> {
             .firmware
             .feedback
             .then(|| self.measured_q().map(|x| x as f32));
-        self.host.tick(self.t, feedback)?;
-        let bytes = self.host.take();
+        if self.injector.resets_now(self.t, self.period) && !self.reset_done {
+            // Power cycle: a fresh firmware that knows nothing of the motion.
+            self.port = in_process(self.scenario.firmware.scalar)?;
+            self.reset_done = true;
+            self.notes
+                .push(format!("firmware reset at t = {:.2} s", self.t));
+        }
+        if self.injector.ticking(self.t) {
+            self.host.tick(self.t, feedback)?;
+        }
+        let bytes = self.injector.to_firmware(self.host.take());
         let out = self.port.period(&bytes).context("firmware period")?;
-        let replies = self.host.replies(&out.host);
+        let host_bytes = self.injector.to_host(&out.host);
+        let replies = self.host.replies(&host_bytes);
+        self.fresh_status = false;
         for r in &replies {
             if let Reply::Status(s) = r {
                 self.status = Some(*s);
+                self.fresh_status = true;
+            }
+        }
+        let first_contact =
+            self.scenario.faults.from_first_contact && !self.contact_names.is_empty();
+        if self.fault_period.is_none()
+            && (first_contact
+                || self
+                    .scenario
+                    .faults
+                    .strikes_at()
+                    .is_some_and(|at| self.t >= at))
+        {
+            self.fault_period = Some(self.periods);
+        }
+        if self.fault_period.is_some() && self.detected_period.is_none() {
+            let faulted = replies.iter().any(|r| {
+                matches!(
+                    r,
+                    Reply::NotExecuted {
+                        reason: lynx_firmware::link::NotExecutedReason::Faulted(_),
+                        ..
+                    }
+                ) || matches!(r, Reply::Status(s) if s.last_fault.is_some())
+            });
+            // After a reset the host sees a firmware that is Idle when it should be running.
+            let reset_seen = self.reset_done
+                && replies
+                    .iter()
+                    .any(|r| matches!(r, Reply::Status(s) if s.state == State::Idle));
+            if faulted || reset_seen {
+                self.detected_period = Some(self.periods);
             }
         }
         // The board answers queries on the servo port's receive line; this firmware sends
         // none, so its replies are dropped here.
-        let _ = self.board.feed(&out.servo);
+        let servo_bytes = self.injector.to_board(&out.servo);
+        let _ = self.board.feed(&servo_bytes);
         let mut contacts_this_period = 0usize;
         for _ in 0..self.steps_per_period {
             self.board
@@ -247,6 +314,10 @@ impl<'a> Run<'a> {
                 } else {
                     self.start_pulses[ch]
                 };
+            }
+            if let Some(ch) = self.injector.limp(self.t) {
+                // Brown-out: that servo gets no pulse.
+                pulses[ch] = 0.0;
             }
             match &mut self.arm {
                 Arm::Physical(p) => {
@@ -283,6 +354,7 @@ impl<'a> Run<'a> {
             }
         }
         self.t += self.period;
+        self.periods += 1;
         self.record(contacts_this_period);
         Ok(replies)
     }
@@ -311,7 +383,8 @@ impl<'a> Run<'a> {
         let mut position_error = None;
         let mut orientation_error = None;
         let mut q_ref = None;
-        if let (true, Some(m)) = (in_motion, &self.reference) {
+        // Against a stale Status (the last one lost on the link) the reference time is wrong.
+        if let (true, true, Some(m)) = (in_motion, self.fresh_status, &self.reference) {
             match m.sample(f64::from(s.t)) {
                 Ok(RefSample::Cartesian(c)) => {
                     tool_ref = Some([c.position[0], c.position[1], c.position[2]]);
@@ -360,10 +433,25 @@ impl<'a> Run<'a> {
     }
 
     /// Sends a request with this period's tick; returns the replies.
+    /// Sends a request with this period's tick and resends it (same id) while no Ack or
+    /// Nack comes back, up to 8 periods; returns the id and every reply seen.
     fn exchange(&mut self, request: Request) -> Result<(u16, Vec<Reply>)> {
-        let id = self.host.request(request)?;
-        let replies = self.period()?;
-        Ok((id, replies))
+        let id = self.host.request(request.clone())?;
+        let mut all = Vec::new();
+        for attempt in 0..8 {
+            if attempt > 0 {
+                self.host.resend(id, request.clone())?;
+            }
+            let replies = self.period()?;
+            let answered = replies
+                .iter()
+                .any(|r| matches!(r, Reply::Ack { id: i } | Reply::Nack { id: i, .. } if *i == id));
+            all.extend(replies);
+            if answered {
+                break;
+            }
+        }
+        Ok((id, all))
     }
 }
 
@@ -420,6 +508,11 @@ fn run_motion(run: &mut Run<'_>, index: usize, spec: &MotionSpec) -> Result<Moti
     let limit = (budget / run.period).ceil() as usize;
     for _ in 0..limit {
         let replies = run.period()?;
+        if run.detected_period.is_some() && run.reset_done {
+            return Ok(MotionResult::Failed(format!(
+                "motion {index} lost: the firmware was reset"
+            )));
+        }
         for r in &replies {
             match r {
                 Reply::Executed { id: i } if *i == id => return Ok(MotionResult::Executed),
@@ -553,7 +646,9 @@ fn evaluate(
     if let Some(f) = &fault {
         notes.push(format!("fault: {f}"));
     }
-    if run.host.ticks_sent != run.host.statuses {
+    let faults = &s.faults;
+    let lossy = faults.host_link_faulty() || faults.reset_at.is_some();
+    if run.host.ticks_sent != run.host.statuses && !lossy {
         checks_ok = false;
         notes.push(format!(
             "{} ticks sent, {} answered",
@@ -631,8 +726,33 @@ fn evaluate(
             &mut notes,
         )?;
     }
+    if faults.describe() != "none" {
+        notes.push(format!("faults injected: {}", faults.describe()));
+        metrics.insert(
+            "board_line_errors".into(),
+            run.board.errors().total() as f64,
+        );
+        metrics.insert(
+            "link_frames_dropped_at_host".into(),
+            f64::from(run.host.link_errors()),
+        );
+    }
+    let detected_after = match (run.fault_period, run.detected_period) {
+        (Some(f), Some(d)) => Some(d.saturating_sub(f)),
+        _ => None,
+    };
+    if let Some(n) = detected_after {
+        metrics.insert("fault_detected_after_ticks".into(), n as f64);
+    }
+    let detected_in_time = match (detected_after, faults.detect_within_ticks) {
+        (Some(n), Some(limit)) => n <= limit,
+        _ => false,
+    };
     let actual = if rejected.is_some() {
         Outcome::PreflightReject
+    } else if s.expected == Expected::FaultDetected && detected_in_time {
+        // Detected and held: a contact the fault caused before that is reported in notes.
+        Outcome::FaultDetected
     } else if contact_periods > 0 {
         Outcome::Collision
     } else if checks_ok {

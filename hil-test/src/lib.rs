@@ -1,6 +1,7 @@
 //! `lynx-hil`: the firmware and the plant in lockstep, joined only through bytes.
 
 pub mod board;
+pub mod faults;
 pub mod harness;
 pub mod kin;
 pub mod port;

@@ -54,6 +54,8 @@ pub enum Outcome {
     PreflightReject,
     /// A contact was reported in the plant.
     Collision,
+    /// An injected fault was detected in time and the arm held.
+    FaultDetected,
     /// The run missed a tolerance or a check.
     Fail,
 }
@@ -65,6 +67,7 @@ impl Outcome {
             Outcome::Pass => "pass",
             Outcome::PreflightReject => "preflight_reject",
             Outcome::Collision => "collision",
+            Outcome::FaultDetected => "fault_detected",
             Outcome::Fail => "fail",
         }
     }

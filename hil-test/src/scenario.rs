@@ -56,6 +56,9 @@ pub struct Scenario {
     /// Extra evaluation of the seed's experiments.
     #[serde(default)]
     pub analysis: Option<Analysis>,
+    /// Faults to inject.
+    #[serde(default)]
+    pub faults: crate::faults::Faults,
     /// Name (file stem), filled in by the loader.
     #[serde(skip)]
     pub name: String,
@@ -71,6 +74,9 @@ pub enum Expected {
     PreflightReject,
     /// The plant reports a contact.
     Collision,
+    /// An injected fault is detected (by the firmware, or by the host for a reset) within
+    /// `faults.detect_within_ticks`, and the arm is held.
+    FaultDetected,
 }
 
 impl Expected {
@@ -80,6 +86,7 @@ impl Expected {
             Expected::Pass => Outcome::Pass,
             Expected::PreflightReject => Outcome::PreflightReject,
             Expected::Collision => Outcome::Collision,
+            Expected::FaultDetected => Outcome::FaultDetected,
         }
     }
 }
@@ -710,6 +717,15 @@ impl Scenario {
             let spec = m.spec(&desc).with_context(|| format!("motions[{i}]"))?;
             Motion::<f64>::new(&spec, &robot, &Joints::zeros())
                 .map_err(|e| anyhow::anyhow!("motions[{i}]: {e}"))?;
+        }
+        self.faults.validate()?;
+        if self.expected == Expected::FaultDetected
+            && ((self.faults.strikes_at().is_none() && !self.faults.from_first_contact)
+                || self.faults.detect_within_ticks.is_none())
+        {
+            bail!(
+                "`expected = \"fault_detected\"` needs a fault (`faults.ticks_stop_at`, `limp_at`, `reset_at` or `from_first_contact`) and `faults.detect_within_ticks`"
+            );
         }
         if let Some(Analysis::SingleJointTwist { joint, .. }) = &self.analysis {
             range("analysis.joint", *joint as f64, 1.0, 5.0)?;

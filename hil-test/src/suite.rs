@@ -99,9 +99,59 @@ pub fn run(files: &[PathBuf], out: &Path, progress: bool) -> Result<SuiteResult>
     })
 }
 
+/// The fault table: one row per scenario that injected faults.
+pub fn fault_table(result: &SuiteResult) -> Option<String> {
+    let rows: Vec<&Summary> = result
+        .summaries
+        .iter()
+        .filter(|s| s.notes.iter().any(|n| n.starts_with("faults injected:")))
+        .collect();
+    if rows.is_empty() {
+        return None;
+    }
+    let mut t = String::from(
+        "| scenario | faults | detected | outcome | worst error (mm) | contact periods | limit excursion (mrad) |\n|---|---|---|---|---|---|---|\n",
+    );
+    for s in rows {
+        let faults = s
+            .notes
+            .iter()
+            .find_map(|n| n.strip_prefix("faults injected: "))
+            .unwrap_or("");
+        let detected = match s.metrics.get("fault_detected_after_ticks") {
+            Some(n) => format!("yes, after {n} ticks"),
+            None if s.fault.is_some() => "yes".to_string(),
+            None => "no".to_string(),
+        };
+        let outcome = if s.passed {
+            format!("{} (as expected)", s.actual.name())
+        } else {
+            format!("{} (expected {})", s.actual.name(), s.expected.name())
+        };
+        let worst = s
+            .position_max
+            .map_or("-".to_string(), |m| format!("{:.1}", m * 1e3));
+        t.push_str(&format!(
+            "| {} | {} | {} | {} | {} | {} | {:.1} |\n",
+            s.name,
+            faults,
+            detected,
+            outcome,
+            worst,
+            s.contact_periods,
+            s.limit_excursion * 1e3
+        ));
+    }
+    Some(t)
+}
+
 /// The text printed at the end of a run.
 pub fn print_summary(result: &SuiteResult) -> String {
     let mut s = summary_table(&result.summaries);
+    if let Some(t) = fault_table(result) {
+        s.push_str("\nFaults (also in faults.md):\n");
+        s.push_str(&t);
+    }
     s.push('\n');
     s.push_str(&summary_totals(&result.summaries));
     s.push_str(&format!(

@@ -1,0 +1,301 @@
+//! The fault injector: sits between the firmware and the virtual board, and on the host
+//! link, as the scenario's `[faults]` says: bytes dropped, corrupted or duplicated at a
+//! rate, host bytes delayed (latency and jitter), a tick stream that stops, a servo that goes
+//! limp (brown-out), a firmware reset in the middle of a motion. A calibration off by a few
+//! degrees and obstacles the firmware does not know are set up through `[plant]` and
+//! `[environment]`. Deterministic: the same seed gives the same faults.
+
+use std::collections::VecDeque;
+
+use rand::rngs::StdRng;
+use rand::{Rng, SeedableRng};
+use serde::{Deserialize, Serialize};
+
+/// The faults of a scenario (`[faults]`); every rate is per byte, in [0, 1].
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Faults {
+    /// Seed of the injector's random numbers.
+    pub seed: u64,
+    /// Host link, both directions: bytes dropped.
+    pub host_drop: f64,
+    /// Host link: bytes with one bit flipped.
+    pub host_corrupt: f64,
+    /// Host link: bytes sent twice.
+    pub host_duplicate: f64,
+    /// Servo port: bytes dropped.
+    pub servo_drop: f64,
+    /// Servo port: bytes with one bit flipped.
+    pub servo_corrupt: f64,
+    /// Servo port: bytes sent twice.
+    pub servo_duplicate: f64,
+    /// Host bytes reach the firmware this many periods late.
+    pub host_latency_periods: usize,
+    /// ... plus a random 0 ..= this many periods more.
+    pub host_jitter_periods: usize,
+    /// From this time (s) the host sends no more ticks.
+    pub ticks_stop_at: Option<f64>,
+    /// A servo channel that goes limp (brown-out) ...
+    pub limp_channel: Option<usize>,
+    /// ... at this time (s).
+    pub limp_at: Option<f64>,
+    /// The firmware resets (power cycle) at this time (s).
+    pub reset_at: Option<f64>,
+    /// The fault is the first contact in the plant (an obstacle the firmware does not know,
+    /// a stalled servo): detection is counted from it.
+    pub from_first_contact: bool,
+    /// The fault must be detected (a firmware fault, or the host seeing the reset) within
+    /// this many ticks of its injection, for scenarios that expect `fault_detected`.
+    pub detect_within_ticks: Option<u64>,
+}
+
+impl Default for Faults {
+    fn default() -> Self {
+        Faults {
+            seed: 1,
+            host_drop: 0.0,
+            host_corrupt: 0.0,
+            host_duplicate: 0.0,
+            servo_drop: 0.0,
+            servo_corrupt: 0.0,
+            servo_duplicate: 0.0,
+            host_latency_periods: 0,
+            host_jitter_periods: 0,
+            ticks_stop_at: None,
+            limp_channel: None,
+            limp_at: None,
+            reset_at: None,
+            from_first_contact: false,
+            detect_within_ticks: None,
+        }
+    }
+}
+
+impl Faults {
+    /// True when any byte of the host link may be lost, changed or delayed.
+    pub fn host_link_faulty(&self) -> bool {
+        self.host_drop > 0.0
+            || self.host_corrupt > 0.0
+            || self.host_duplicate > 0.0
+            || self.host_latency_periods > 0
+            || self.host_jitter_periods > 0
+    }
+
+    /// The time the first timed fault strikes, if any.
+    pub fn strikes_at(&self) -> Option<f64> {
+        [self.ticks_stop_at, self.limp_at, self.reset_at]
+            .into_iter()
+            .flatten()
+            .reduce(f64::min)
+    }
+
+    /// A one-line description for reports.
+    pub fn describe(&self) -> String {
+        let mut parts = Vec::new();
+        let mut rate = |name: &str, r: f64| {
+            if r > 0.0 {
+                parts.push(format!("{name} {:.2} %", r * 100.0));
+            }
+        };
+        rate("host drop", self.host_drop);
+        rate("host corrupt", self.host_corrupt);
+        rate("host duplicate", self.host_duplicate);
+        rate("servo drop", self.servo_drop);
+        rate("servo corrupt", self.servo_corrupt);
+        rate("servo duplicate", self.servo_duplicate);
+        if self.host_latency_periods + self.host_jitter_periods > 0 {
+            parts.push(format!(
+                "host latency {} + jitter 0..{} periods",
+                self.host_latency_periods, self.host_jitter_periods
+            ));
+        }
+        if let Some(t) = self.ticks_stop_at {
+            parts.push(format!("ticks stop at {t} s"));
+        }
+        if let (Some(c), Some(t)) = (self.limp_channel, self.limp_at) {
+            parts.push(format!("servo {c} limp at {t} s"));
+        }
+        if let Some(t) = self.reset_at {
+            parts.push(format!("firmware reset at {t} s"));
+        }
+        if self.from_first_contact {
+            parts.push("an obstacle the firmware does not know".into());
+        }
+        if parts.is_empty() {
+            "none".into()
+        } else {
+            parts.join(", ")
+        }
+    }
+
+    /// Checks the ranges; errors name the key, the value and the range.
+    pub fn validate(&self) -> anyhow::Result<()> {
+        for (k, v) in [
+            ("host_drop", self.host_drop),
+            ("host_corrupt", self.host_corrupt),
+            ("host_duplicate", self.host_duplicate),
+            ("servo_drop", self.servo_drop),
+            ("servo_corrupt", self.servo_corrupt),
+            ("servo_duplicate", self.servo_duplicate),
+        ] {
+            if !(0.0..=1.0).contains(&v) {
+                anyhow::bail!("`faults.{k}` = {v} is out of range: allowed 0 ..= 1");
+            }
+        }
+        if self.host_latency_periods > 50 || self.host_jitter_periods > 50 {
+            anyhow::bail!(
+                "`faults.host_latency_periods` and `host_jitter_periods` are allowed 0 ..= 50"
+            );
+        }
+        if let Some(c) = self.limp_channel {
+            if c > 5 {
+                anyhow::bail!("`faults.limp_channel` = {c} is out of range: allowed 0 ..= 5");
+            }
+        }
+        if self.limp_channel.is_some() != self.limp_at.is_some() {
+            anyhow::bail!("`faults.limp_channel` and `faults.limp_at` go together");
+        }
+        Ok(())
+    }
+}
+
+/// The injector's state during a run.
+pub struct Injector {
+    faults: Faults,
+    rng: StdRng,
+    delayed: VecDeque<(usize, Vec<u8>)>,
+    period: usize,
+}
+
+impl Injector {
+    /// An injector for `faults`.
+    pub fn new(faults: &Faults) -> Self {
+        Injector {
+            faults: faults.clone(),
+            rng: StdRng::seed_from_u64(faults.seed),
+            delayed: VecDeque::new(),
+            period: 0,
+        }
+    }
+
+    fn mangle(&mut self, bytes: &[u8], drop: f64, corrupt: f64, duplicate: f64) -> Vec<u8> {
+        if drop == 0.0 && corrupt == 0.0 && duplicate == 0.0 {
+            return bytes.to_vec();
+        }
+        let mut out = Vec::with_capacity(bytes.len() + 4);
+        for &b in bytes {
+            if self.rng.random_bool(drop) {
+                continue;
+            }
+            let b = if self.rng.random_bool(corrupt) {
+                b ^ (1 << self.rng.random_range(0..8))
+            } else {
+                b
+            };
+            out.push(b);
+            if self.rng.random_bool(duplicate) {
+                out.push(b);
+            }
+        }
+        out
+    }
+
+    /// Host bytes of this period on their way to the firmware: mangled, and delayed; returns
+    /// what arrives now.
+    pub fn to_firmware(&mut self, bytes: Vec<u8>) -> Vec<u8> {
+        let f = &self.faults;
+        let (d, c, u) = (f.host_drop, f.host_corrupt, f.host_duplicate);
+        let latency = f.host_latency_periods;
+        let jitter = f.host_jitter_periods;
+        let mangled = self.mangle(&bytes, d, c, u);
+        let extra = if jitter > 0 {
+            self.rng.random_range(0..=jitter)
+        } else {
+            0
+        };
+        let due = self.period + latency + extra;
+        // Bytes on one wire stay in order: a chunk is never due before the one ahead of it.
+        let due = self.delayed.back().map_or(due, |(last, _)| due.max(*last));
+        self.delayed.push_back((due, mangled));
+        let mut now = Vec::new();
+        while self.delayed.front().is_some_and(|(d, _)| *d <= self.period) {
+            if let Some((_, b)) = self.delayed.pop_front() {
+                now.extend(b);
+            }
+        }
+        self.period += 1;
+        now
+    }
+
+    /// Firmware replies on their way to the host.
+    pub fn to_host(&mut self, bytes: &[u8]) -> Vec<u8> {
+        let f = &self.faults;
+        let (d, c, u) = (f.host_drop, f.host_corrupt, f.host_duplicate);
+        self.mangle(bytes, d, c, u)
+    }
+
+    /// Servo bytes on their way to the board.
+    pub fn to_board(&mut self, bytes: &[u8]) -> Vec<u8> {
+        let f = &self.faults;
+        let (d, c, u) = (f.servo_drop, f.servo_corrupt, f.servo_duplicate);
+        self.mangle(bytes, d, c, u)
+    }
+
+    /// Whether the host still sends ticks at time `t`.
+    pub fn ticking(&self, t: f64) -> bool {
+        self.faults.ticks_stop_at.is_none_or(|s| t < s)
+    }
+
+    /// The channel forced limp at time `t`, if any.
+    pub fn limp(&self, t: f64) -> Option<usize> {
+        match (self.faults.limp_channel, self.faults.limp_at) {
+            (Some(c), Some(at)) if t >= at => Some(c),
+            _ => None,
+        }
+    }
+
+    /// True in the period where the firmware resets.
+    pub fn resets_now(&self, t: f64, period: f64) -> bool {
+        self.faults
+            .reset_at
+            .is_some_and(|r| t <= r && r < t + period)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn no_faults_pass_bytes_through_unchanged_and_on_time() {
+        let mut i = Injector::new(&Faults::default());
+        assert_eq!(i.to_firmware(vec![1, 2, 3]), vec![1, 2, 3]);
+        assert_eq!(i.to_board(b"#0P1500T20\r"), b"#0P1500T20\r".to_vec());
+    }
+
+    #[test]
+    fn latency_delays_whole_chunks_in_order() {
+        let mut i = Injector::new(&Faults {
+            host_latency_periods: 2,
+            ..Faults::default()
+        });
+        assert!(i.to_firmware(vec![1]).is_empty());
+        assert!(i.to_firmware(vec![2]).is_empty());
+        assert_eq!(i.to_firmware(vec![3]), vec![1]);
+        assert_eq!(i.to_firmware(vec![]), vec![2]);
+    }
+
+    #[test]
+    fn rates_act_at_about_their_rate_and_repeat_with_the_seed() {
+        let f = Faults {
+            host_drop: 0.1,
+            ..Faults::default()
+        };
+        let bytes = vec![7u8; 100_000];
+        let a = Injector::new(&f).to_host(&bytes);
+        let b = Injector::new(&f).to_host(&bytes);
+        assert_eq!(a, b);
+        let dropped = 100_000 - a.len();
+        assert!((9_000..11_000).contains(&dropped), "{dropped}");
+    }
+}

@@ -6,7 +6,7 @@ use lynx_hil::scenario::{Scenario, list, shipped_dir};
 #[test]
 fn every_shipped_scenario_meets_its_expected_outcome() {
     let files = list(&shipped_dir()).unwrap();
-    assert!(files.len() >= 20, "{} scenarios shipped", files.len());
+    assert!(files.len() >= 28, "{} scenarios shipped", files.len());
     let mut failures = Vec::new();
     for f in &files {
         let s = Scenario::load(f).unwrap();
@@ -18,9 +18,16 @@ fn every_shipped_scenario_meets_its_expected_outcome() {
                 sum.name, sum.expected, sum.actual, sum.notes
             ));
         }
-        // Lockstep: one Status per tick, and the record has one sample per answered period.
-        assert_eq!(sum.ticks.0, sum.ticks.1, "{}", sum.name);
-        assert_eq!(r.samples.len() as u64, sum.ticks.1, "{}", sum.name);
+        // Lockstep: one Status per tick, one sample per period, time one period apart
+        // (where no fault loses, delays or stops ticks).
+        let f = &s.faults;
+        if !f.host_link_faulty() && f.reset_at.is_none() && f.ticks_stop_at.is_none() {
+            assert_eq!(sum.ticks.0, sum.ticks.1, "{}", sum.name);
+            assert_eq!(r.samples.len() as u64, sum.ticks.1, "{}", sum.name);
+        }
+        for w in r.samples.windows(2) {
+            assert!((w[1].t - w[0].t - s.firmware.control_period).abs() < 1e-9, "{}", sum.name);
+        }
     }
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }

@@ -83,19 +83,31 @@ pub fn atan2<T: Real>(y: T, x: T) -> T {
 
 /// Square root, zero for negative (or NaN) input, evaluated on a rescaled argument when the
 /// input is large so that fixed-point implementations stay in range.
+#[inline]
 pub fn sqrt<T: Real>(x: T) -> T {
     // Written as a negated comparison so that a NaN also yields zero.
     if !(x > T::zero()) {
         return T::zero();
     }
-    let big: T = from_f64(256.0);
-    if x > big {
-        // sqrt(x) = 16 sqrt(x / 256): keeps the library's argument small.
-        let sixteen: T = from_f64(16.0);
-        sixteen * sqrt(x / big)
+    if x > from_f64(256.0) {
+        sqrt_large(x)
     } else {
         x.sqrt()
     }
+}
+
+/// The rescaled branch of [`sqrt`], kept out of line so that the common one inlines.
+#[cold]
+fn sqrt_large<T: Real>(x: T) -> T {
+    let scaled = x / from_f64::<T>(256.0);
+    // Only infinity is unchanged by the division: its root is itself (and the recursion
+    // would not end).
+    if scaled == x {
+        return x;
+    }
+    // sqrt(x) = 16 sqrt(x / 256): keeps the library's argument small.
+    let sixteen: T = from_f64(16.0);
+    sixteen * sqrt(scaled)
 }
 
 /// `sqrt(a^2 + b^2)` without overflowing the intermediate squares in fixed point.
@@ -168,6 +180,8 @@ mod tests {
         assert!((to_f64(h) - 250.0).abs() < 1e-2);
         assert_eq!(sqrt(-1.0f64), 0.0);
         assert_eq!(sqrt(f64::NAN), 0.0);
+        assert_eq!(sqrt(f32::INFINITY), f32::INFINITY);
+        assert_eq!(sqrt(1e30f32), 1e15);
     }
 
     #[test]

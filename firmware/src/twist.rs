@@ -9,9 +9,13 @@
 //! singularity) or [`Quality::Infeasible`] (the twist is not one this arm can make).
 //!
 //! Everything runs through a Cholesky factorisation (no SVD), so it works in fixed point.
-//! The smallest singular value comes from inverse iteration on the shifted normal matrix,
-//! warm-started from the previous call's eigenvector kept in a [`Workspace`] (the per-call
-//! data of a model/data split: nothing here allocates).
+//! The smallest singular value comes from inverse iteration, warm-started from the previous
+//! call's eigenvector kept in a [`Workspace`] (the per-call data of a model/data split:
+//! nothing here allocates). In floating point the iteration runs on an L D L^T factor of
+//! the normal matrix itself, which also solves the undamped problem, so a call away from
+//! singularities factors once; fixed point, whose range cannot hold that inverse, iterates
+//! on the shifted matrix with L L^T and factors again for the solve. The factors are
+//! hand-written on fixed-size arrays (5x5 or 6x6), with no generic-matrix overhead.
 
 #![allow(
     clippy::neg_cmp_op_on_partial_ord,
@@ -19,16 +23,16 @@
 )]
 #![allow(
     clippy::indexing_slicing,
-    reason = "static nalgebra matrices indexed by constants or by loops over their own dimensions: cannot panic"
+    reason = "static nalgebra matrices and fixed-size arrays indexed by constants or by loops over their own dimensions: cannot panic"
 )]
 
 use core::fmt;
 
-use nalgebra::{Cholesky, Const, SMatrix, SVector};
+use nalgebra::{Cholesky, RealField, SMatrix, SVector};
 
 use crate::jacobian::{Jacobian, Twist};
 use crate::robot::{JOINTS, Joints};
-use crate::scalar::{Real, from_f64, is_finite, sqrt};
+use crate::scalar::{Real, from_f64, is_finite, sqrt, to_f64};
 
 /// xi = J qdot: the tool twist (v, omega) in frame 0 produced by joint rates `qdot`.
 pub fn forward<T: Real>(j: &Jacobian<T>, qdot: &Joints<T>) -> Twist<T> {
@@ -177,8 +181,10 @@ impl fmt::Display for SolveError {
 /// eigenvalue, which warm-starts the next inverse iteration.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Workspace<T: Real> {
-    joint_space: Joints<T>,
-    task_space: SVector<T, 6>,
+    // Unit vectors (the start vectors or normalised iterates): the next iteration starts
+    // from them as they are.
+    joint_space: [T; JOINTS],
+    task_space: [T; 6],
 }
 
 impl<T: Real> Default for Workspace<T> {
@@ -196,51 +202,321 @@ impl<T: Real> Workspace<T> {
         let n5 = libm::sqrt(v.iter().take(5).map(|x| x * x).sum::<f64>());
         let n6 = libm::sqrt(v.iter().map(|x| x * x).sum::<f64>());
         Workspace {
-            joint_space: Joints::from_fn(|i, _| from_f64(v.get(i).copied().unwrap_or(0.0) / n5)),
-            task_space: SVector::from_fn(|i, _| from_f64(v.get(i).copied().unwrap_or(0.0) / n6)),
+            joint_space: core::array::from_fn(|i| from_f64(v[i] / n5)),
+            task_space: core::array::from_fn(|i| from_f64(v[i] / n6)),
         }
     }
 }
 
-fn normalize<T: Real, const N: usize>(v: &SVector<T, N>) -> Option<SVector<T, N>> {
-    // Scale by the largest entry first: keeps the squares in range in fixed point.
-    let m = v.amax();
+/// Whether the scalar has floating-point range. The unshifted inverse iteration grows its
+/// iterate by up to 1/sigma^2 per solve, and an L D L^T factor holds ratios up to
+/// 1/sqrt(pivot): floats hold both for any matrix a factor exists for, I16F16 (largest
+/// value 32768) not below sigma ~ 0.006, so fixed point keeps to the shifted matrix and
+/// L L^T. Constant per type: the branch folds away.
+fn wide_range<T: Real>() -> bool {
+    <T as RealField>::max_value().is_some_and(|m| to_f64(m) > 1e30)
+}
+
+fn dot<T: Real, const N: usize>(a: &[T; N], b: &[T; N]) -> T {
+    // Started from the first product rather than from zero: one dependent addition fewer.
+    a.iter()
+        .zip(b)
+        .map(|(&x, &y)| x * y)
+        .reduce(|acc, p| acc + p)
+        .unwrap_or_else(T::zero)
+}
+
+fn amax<T: Real, const N: usize>(v: &[T; N]) -> T {
+    v.iter().fold(T::zero(), |m, &x| m.max(x.abs()))
+}
+
+/// The unit vector along `v`, or `None` for a zero (or non-finite) one.
+fn normalize<T: Real, const N: usize>(v: &[T; N]) -> Option<[T; N]> {
+    // Scale by the largest entry first: keeps the squares in range in fixed point (the
+    // element-wise division keeps full precision there where a reciprocal of a large m
+    // would not).
+    let m = amax(v);
     if !(m > T::zero()) {
         return None;
     }
-    let s = v / m;
-    let n = sqrt(s.norm_squared());
+    let s = v.map(|x| x / m);
+    let n = sqrt(dot(&s, &s));
     if !(n > T::zero()) {
         return None;
     }
-    Some(s / n)
+    // n is in [1, sqrt(N)]: its reciprocal is exact enough in every scalar.
+    let r = T::one() / n;
+    Some(s.map(|x| x * r))
+}
+
+/// A Cholesky factor L L^T = a + shift I of a symmetric N x N matrix, on plain arrays: the
+/// fixed-point path (and the floating-point fallback), where square-root pivots keep every
+/// entry of L within sqrt(a_ii).
+struct Factor<T, const N: usize> {
+    /// Row-major lower triangle: `l[i][k]` for k <= i; above the diagonal zero.
+    l: [[T; N]; N],
+    /// 1 / l[i][i]: the substitutions then multiply instead of dividing.
+    inv_diag: [T; N],
+}
+
+#[allow(
+    clippy::needless_range_loop,
+    reason = "triangular loops: the index bounds are the algorithm"
+)]
+impl<T: Real, const N: usize> Factor<T, N> {
+    /// `None` where a pivot is not positive (as nalgebra's `Cholesky::new`).
+    fn new(a: &[[T; N]; N], shift: T) -> Option<Self> {
+        let mut l = [[T::zero(); N]; N];
+        let mut inv_diag = [T::zero(); N];
+        for j in 0..N {
+            let mut d = a[j][j] + shift;
+            for k in 0..j {
+                d -= l[j][k] * l[j][k];
+            }
+            if !(d > T::zero()) {
+                return None;
+            }
+            let ljj = sqrt(d);
+            // sqrt of a positive pivot: >= 1/256 in I16F16, so the reciprocal is in range.
+            let r = T::one() / ljj;
+            l[j][j] = ljj;
+            inv_diag[j] = r;
+            for i in j + 1..N {
+                let mut x = a[i][j];
+                for k in 0..j {
+                    x -= l[i][k] * l[j][k];
+                }
+                l[i][j] = x * r;
+            }
+        }
+        Some(Factor { l, inv_diag })
+    }
+
+    /// x <- (L L^T)^-1 x: forward, then back substitution.
+    fn solve_mut(&self, x: &mut [T; N]) {
+        for i in 0..N {
+            let mut s = x[i];
+            for k in 0..i {
+                s -= self.l[i][k] * x[k];
+            }
+            x[i] = s * self.inv_diag[i];
+        }
+        for i in (0..N).rev() {
+            let mut s = x[i];
+            for k in i + 1..N {
+                s -= self.l[k][i] * x[k];
+            }
+            x[i] = s * self.inv_diag[i];
+        }
+    }
+}
+
+/// Expands `$body` once for each index 0..6 below `$n`, `$j` a constant in each copy, then
+/// loops over any further indices. The pivot loops of a factorisation are too large for
+/// the compiler to unroll, and rolled they keep the whole matrix in memory; written out,
+/// every mask on the index folds away and the matrix stays in registers.
+macro_rules! unrolled {
+    ($n:expr, |$j:ident| $body:block) => {{
+        unrolled!(@one $n, $j, 0, $body);
+        unrolled!(@one $n, $j, 1, $body);
+        unrolled!(@one $n, $j, 2, $body);
+        unrolled!(@one $n, $j, 3, $body);
+        unrolled!(@one $n, $j, 4, $body);
+        unrolled!(@one $n, $j, 5, $body);
+        for $j in 6..$n $body
+    }};
+    (rev $n:expr, |$j:ident| $body:block) => {{
+        for $j in (6..$n).rev() $body
+        unrolled!(@one $n, $j, 5, $body);
+        unrolled!(@one $n, $j, 4, $body);
+        unrolled!(@one $n, $j, 3, $body);
+        unrolled!(@one $n, $j, 2, $body);
+        unrolled!(@one $n, $j, 1, $body);
+        unrolled!(@one $n, $j, 0, $body);
+    }};
+    (@one $n:expr, $j:ident, $k:literal, $body:block) => {
+        if $k < $n {
+            let $j: usize = $k;
+            $body
+        }
+    };
+}
+
+/// L D L^T = a of a symmetric positive definite matrix, L unit lower triangular: the
+/// floating-point path. One division per pivot and no square root, so the chain of
+/// dependent operations through the factorisation is short; the pivot loops are written
+/// out (see `unrolled!`), so every triangular loop has constant bounds and unrolls.
+struct Ldl<T, const N: usize> {
+    /// L by rows: `rows[i][k]` = L_ik for k < i, zero elsewhere (the unit diagonal implied).
+    rows: [[T; N]; N],
+    /// L by columns: `cols[k][i]` = L_ik for i > k, zero elsewhere.
+    cols: [[T; N]; N],
+    /// 1 / D.
+    inv_d: [T; N],
+}
+
+#[allow(
+    clippy::needless_range_loop,
+    reason = "triangular loops: the index bounds are the algorithm"
+)]
+impl<T: Real, const N: usize> Ldl<T, N> {
+    /// `None` where a pivot is not positive (the matrix is not numerically positive definite).
+    #[inline(always)]
+    fn new(a: &[[T; N]; N], shift: T) -> Option<Self> {
+        let zero = T::zero();
+        // The Schur complement, updated in place by one rank-1 step per pivot.
+        let mut m = *a;
+        for (i, row) in m.iter_mut().enumerate() {
+            row[i] += shift;
+        }
+        let mut cols = [[zero; N]; N];
+        let mut inv_d = [zero; N];
+        let mut ok = true;
+        unrolled!(N, |j| {
+            let dj = m[j][j];
+            ok &= dj > zero;
+            let r = T::one() / dj;
+            inv_d[j] = r;
+            // Column j of L from the complement's column j (its row j, by symmetry), then
+            // the rank-1 update of the trailing block.
+            for i in j + 1..N {
+                cols[j][i] = m[j][i] * r;
+            }
+            for i in j + 1..N {
+                let li = cols[j][i];
+                for k in j + 1..N {
+                    m[i][k] -= li * m[j][k];
+                }
+            }
+        });
+        if !ok {
+            return None;
+        }
+        let rows = core::array::from_fn(|i| core::array::from_fn(|k| cols[k][i]));
+        Some(Ldl { rows, cols, inv_d })
+    }
+
+    /// x <- L^-1 x, column by column.
+    #[inline(always)]
+    fn forward(&self, x: &mut [T; N]) {
+        unrolled!(N, |k| {
+            let xk = x[k];
+            for i in k + 1..N {
+                x[i] -= self.cols[k][i] * xk;
+            }
+        });
+    }
+
+    /// x <- L^-T x, row by row from the last.
+    #[inline(always)]
+    fn back(&self, x: &mut [T; N]) {
+        unrolled!(rev N, |i| {
+            let xi = x[i];
+            for k in 0..i {
+                x[k] -= self.rows[i][k] * xi;
+            }
+        });
+    }
+
+    /// x <- (L D L^T)^-1 x.
+    #[inline(always)]
+    fn solve_mut(&self, x: &mut [T; N]) {
+        self.forward(x);
+        for (e, &r) in x.iter_mut().zip(&self.inv_d) {
+            *e *= r;
+        }
+        self.back(x);
+    }
+
+    /// x <- (L D L^T)^-1 x and y <- (L D L^T)^-1 y together: two independent chains of
+    /// substitutions interleaved, so each fills the other's latency.
+    #[inline(always)]
+    fn solve2_mut(&self, x: &mut [T; N], y: &mut [T; N]) {
+        unrolled!(N, |k| {
+            let (xk, yk) = (x[k], y[k]);
+            for i in k + 1..N {
+                x[i] -= self.cols[k][i] * xk;
+                y[i] -= self.cols[k][i] * yk;
+            }
+        });
+        for ((xi, yi), &r) in x.iter_mut().zip(y.iter_mut()).zip(&self.inv_d) {
+            *xi *= r;
+            *yi *= r;
+        }
+        unrolled!(rev N, |i| {
+            let (xi, yi) = (x[i], y[i]);
+            for k in 0..i {
+                x[k] -= self.rows[i][k] * xi;
+                y[k] -= self.rows[i][k] * yi;
+            }
+        });
+    }
+
+    /// Inverse iteration for the smallest eigenvalue from the unit vector `v`, with the
+    /// solve of `rhs` riding along the first step. Returns the Rayleigh quotient and
+    /// a^-1 rhs; `None`, leaving `v` alone, if an iterate left the scalar's range.
+    #[inline(always)]
+    fn smallest_eigenvalue_and_solve(
+        &self,
+        iterations: usize,
+        v: &mut [T; N],
+        rhs: &[T; N],
+    ) -> Option<(T, [T; N])> {
+        // y = a^-1 x with x a unit vector, throughout.
+        let mut x = *v;
+        let mut y = *v;
+        let mut u = *rhs;
+        self.solve2_mut(&mut y, &mut u);
+        for _ in 1..iterations.max(1) {
+            // The next step solves with y as it is and scales afterwards (the solve is
+            // linear): the norm's square root and division run beside the substitutions.
+            let yy = dot(&y, &y);
+            if !(yy > T::zero() && is_finite(yy)) {
+                return None;
+            }
+            // Floats need no rescaled square root (yy ~ 1/sigma^4 may well exceed 256).
+            let r = T::one() / yy.sqrt();
+            let mut z = y;
+            self.solve_mut(&mut z);
+            x = y.map(|e| e * r);
+            y = z.map(|e| e * r);
+        }
+        let yy = dot(&y, &y);
+        if !(yy > T::zero() && is_finite(yy)) {
+            return None;
+        }
+        // The Rayleigh quotient of y for free: a y = x, so y^T a y / y^T y = x^T y / y^T y.
+        let rq = dot(&x, &y) / yy;
+        let r = T::one() / yy.sqrt();
+        *v = y.map(|e| e * r);
+        Some((if rq > T::zero() { rq } else { T::zero() }, u))
+    }
 }
 
 /// Smallest eigenvalue of the symmetric positive semi-definite `a`, by inverse iteration
 /// on `a + shift I` (the shift keeps the solves bounded; eigenvectors do not change).
 /// Updates the warm-start vector. Returns the Rayleigh quotient v^T a v.
-fn smallest_eigenvalue<T: Real, const N: usize>(
-    a: &SMatrix<T, N, N>,
+fn smallest_eigenvalue_shifted<T: Real, const N: usize>(
+    a: &[[T; N]; N],
     shift: T,
     iterations: usize,
-    v: &mut SVector<T, N>,
+    v: &mut [T; N],
 ) -> T {
-    let shifted: SMatrix<T, N, N> = a + SMatrix::<T, N, N>::identity() * shift;
-    let Some(chol) = Cholesky::<T, Const<N>>::new(shifted) else {
+    let Some(f) = Factor::new(a, shift) else {
         return T::zero();
     };
-    let mut x: SVector<T, N> =
-        normalize(v).unwrap_or_else(|| SVector::repeat(T::one()) / sqrt(from_f64::<T>(N as f64)));
+    let mut x = *v;
     for _ in 0..iterations.max(1) {
         let mut y = x;
-        chol.solve_mut(&mut y);
+        f.solve_mut(&mut y);
         match normalize(&y) {
             Some(n) => x = n,
             None => break,
         }
     }
     *v = x;
-    let rq = (x.transpose() * a * x)[(0, 0)];
+    let ax: [T; N] = core::array::from_fn(|i| dot(&a[i], &x));
+    let rq = dot(&x, &ax);
     if rq > T::zero() { rq } else { T::zero() }
 }
 
@@ -270,14 +546,95 @@ fn shift_for<T: Real>(damping: &Damping<T>) -> T {
     }
 }
 
-fn refuse_singular<T: Real>(config: &SolverConfig<T>, sigma2: T) -> Result<(), SolveError> {
+/// sigma and lambda from the smallest eigenvalue; refuses a singular undamped solve.
+fn sigma_and_damping<T: Real>(config: &SolverConfig<T>, sigma2: T) -> Result<(T, T), SolveError> {
     let sigma = sqrt(sigma2);
     if matches!(config.damping, Damping::None) && sigma < config.singular_tolerance {
         return Err(SolveError::Singular {
-            sigma_min: crate::scalar::to_f64(sigma),
+            sigma_min: to_f64(sigma),
         });
     }
-    Ok(())
+    Ok((sigma, damping_for(&config.damping, sigma)))
+}
+
+/// The smallest singular value of the task (the square root of the normal matrix `a`'s
+/// smallest eigenvalue), the damping it calls for, and u = (a + lambda^2 I)^-1 rhs.
+///
+/// In floating point, away from singularities (the control loop's usual case), one
+/// factorisation serves both: the inverse iteration runs on the factor of `a` itself, and
+/// the undamped solve rides along with it. The shifted matrix is factored where that
+/// factor does not exist, and in fixed point (see [`wide_range`]); a second factorisation
+/// follows only when the damping is not zero.
+fn conditioned_solve<T: Real, const N: usize>(
+    a: &[[T; N]; N],
+    rhs: &[T; N],
+    config: &SolverConfig<T>,
+    v: &mut [T; N],
+) -> Result<(T, T, [T; N]), SolveError> {
+    if wide_range::<T>()
+        && let Some(f) = Ldl::new(a, T::zero())
+        && let Some((sigma2, u)) = f.smallest_eigenvalue_and_solve(config.iterations, v, rhs)
+    {
+        let (sigma, lambda) = sigma_and_damping(config, sigma2)?;
+        let lambda2 = lambda * lambda;
+        if !(lambda2 > T::zero()) {
+            return Ok((sigma, lambda, u));
+        }
+        let mut u = *rhs;
+        Ldl::new(a, lambda2)
+            .ok_or(SolveError::Singular {
+                sigma_min: to_f64(sigma),
+            })?
+            .solve_mut(&mut u);
+        return Ok((sigma, lambda, u));
+    }
+    let sigma2 = smallest_eigenvalue_shifted(a, shift_for(&config.damping), config.iterations, v);
+    let (sigma, lambda) = sigma_and_damping(config, sigma2)?;
+    let mut u = *rhs;
+    Factor::new(a, lambda * lambda)
+        .ok_or(SolveError::Singular {
+            sigma_min: to_f64(sigma),
+        })?
+        .solve_mut(&mut u);
+    Ok((sigma, lambda, u))
+}
+
+/// Every input finite, or the first one that is not: xi, then the Jacobian in the order
+/// `Jacobian::iter` numbers its entries.
+fn first_not_finite<T: Real>(xi: &[T; 6], cols: &[[T; 6]; JOINTS]) -> Result<(), SolveError> {
+    if let Some(index) = xi.iter().position(|&x| !is_finite(x)) {
+        return Err(SolveError::NotFinite { field: "xi", index });
+    }
+    match cols.iter().flatten().position(|&x| !is_finite(x)) {
+        Some(index) => Err(SolveError::NotFinite {
+            field: "jacobian",
+            index,
+        }),
+        None => Ok(()),
+    }
+}
+
+/// The up-front check of the inputs, done on values the solver forms anyway: each diagonal
+/// entry of the normal matrix is a sum of squares of one column (or row) of W^1/2 J, so
+/// it is NaN or infinite when any of them is (squares never cancel), and W^1/2 xi is NaN
+/// or infinite where xi is (0 times infinity is NaN). x * 0 is zero for every finite x and
+/// NaN otherwise: one branch-free sum screens them all. Fixed point is always finite.
+fn screen_inputs<T: Real, const N: usize>(
+    a: &[[T; N]; N],
+    xw: &[T; 6],
+    xi: &[T; 6],
+    cols: &[[T; 6]; JOINTS],
+) -> Result<(), SolveError> {
+    let zero = T::zero();
+    let diagonal = a.iter().enumerate().map(|(i, row)| row[i]);
+    let screen = diagonal
+        .chain(xw.iter().copied())
+        .fold(zero, |acc, v| acc + v * zero);
+    if screen == zero {
+        return Ok(());
+    }
+    // Something is not finite (or a finite input overflowed, which is no input error).
+    first_not_finite(xi, cols)
 }
 
 /// Solves J qdot ~= xi in the weighted least-squares sense (damped per `config`).
@@ -287,85 +644,111 @@ pub fn solve<T: Real>(
     config: &SolverConfig<T>,
     ws: &mut Workspace<T>,
 ) -> Result<Solution<T>, SolveError> {
-    for (index, &x) in xi.iter().enumerate() {
-        if !is_finite(x) {
-            return Err(SolveError::NotFinite { field: "xi", index });
-        }
-    }
-    for (index, &x) in j.iter().enumerate() {
-        if !is_finite(x) {
-            return Err(SolveError::NotFinite {
-                field: "jacobian",
-                index,
-            });
-        }
-    }
-    let w = match config.weights {
+    // Column-major storage: `cols[c]` is column c of J.
+    let cols: &[[T; 6]; JOINTS] = &j.data.0;
+    let [x] = xi.data.0;
+    // W^1/2 J and W^1/2 xi; without weights they are J and xi (no square roots of ones).
+    let (sw, active) = match &config.weights {
         Some(w) => {
-            for (index, &x) in w.iter().enumerate() {
-                if !is_finite(x) {
+            for (index, &wi) in w.iter().enumerate() {
+                if !is_finite(wi) || wi < T::zero() {
+                    // A bad xi or Jacobian is reported first, as before the weights.
+                    first_not_finite(&x, cols)?;
+                }
+                if !is_finite(wi) {
                     return Err(SolveError::NotFinite {
                         field: "weights",
                         index,
                     });
                 }
-                if x < T::zero() {
+                if wi < T::zero() {
                     return Err(SolveError::NegativeWeight {
                         index,
-                        value: crate::scalar::to_f64(x),
+                        value: to_f64(wi),
                     });
                 }
             }
-            w
+            let [w] = w.data.0;
+            (
+                Some(w.map(sqrt)),
+                w.iter().filter(|&&x| x > T::zero()).count(),
+            )
         }
-        None => SVector::repeat(T::one()),
+        None => (None, 6),
     };
-    let active = w.iter().filter(|&&x| x > T::zero()).count();
-    let sw = w.map(sqrt);
-    // W^1/2 J and W^1/2 xi.
-    let jw = Jacobian::from_fn(|r, c| sw[r] * j[(r, c)]);
-    let xw = xi.component_mul(&sw);
-    let shift = shift_for(&config.damping);
+    let weighted: [[T; 6]; JOINTS];
+    let weighted_xi: [T; 6];
+    let (jw, xw) = match &sw {
+        Some(sw) => {
+            weighted = cols.map(|c| core::array::from_fn(|r| sw[r] * c[r]));
+            weighted_xi = core::array::from_fn(|r| sw[r] * x[r]);
+            (&weighted, &weighted_xi)
+        }
+        None => (cols, &x),
+    };
 
-    let (qdot, sigma2, lambda) = if active >= JOINTS {
-        // Joint-space normal equations: (Jw^T Jw + lambda^2 I) qdot = Jw^T xw.
-        let a = jw.transpose() * jw;
-        let sigma2 = smallest_eigenvalue(&a, shift, config.iterations, &mut ws.joint_space);
-        let lambda = damping_for(&config.damping, sqrt(sigma2));
-        let m = a + SMatrix::<T, 5, 5>::identity() * (lambda * lambda);
-        let b = jw.transpose() * xw;
-        refuse_singular(config, sigma2)?;
-        let chol = Cholesky::new(m).ok_or(SolveError::Singular {
-            sigma_min: crate::scalar::to_f64(sqrt(sigma2)),
-        })?;
-        (chol.solve(&b), sigma2, lambda)
+    let (qdot, sigma, lambda): ([T; JOINTS], T, T) = if active >= JOINTS {
+        // Joint-space normal equations: (Jw^T Jw + lambda^2 I) qdot = Jw^T xw. J^T J is
+        // symmetric: 15 dot products, mirrored.
+        let mut a = [[T::zero(); JOINTS]; JOINTS];
+        for r in 0..JOINTS {
+            for c in r..JOINTS {
+                let d = dot(&jw[r], &jw[c]);
+                a[r][c] = d;
+                a[c][r] = d;
+            }
+        }
+        screen_inputs(&a, xw, &x, cols)?;
+        let b = jw.map(|c| dot(&c, xw));
+        let (sigma, lambda, q) = conditioned_solve(&a, &b, config, &mut ws.joint_space)?;
+        (q, sigma, lambda)
     } else {
         // Under-determined task: minimum-norm form qdot = Jw^T (Jw Jw^T + lambda^2 I)^-1 xw,
         // with the unweighted rows decoupled by a diagonal entry larger than any eigenvalue.
-        let mut a = jw * jw.transpose();
-        let big = a.trace() + T::one();
-        for i in 0..6 {
-            if !(w[i] > T::zero()) {
-                a[(i, i)] = big;
+        let rows: [[T; JOINTS]; 6] = core::array::from_fn(|r| jw.map(|c| c[r]));
+        let mut a = [[T::zero(); 6]; 6];
+        for r in 0..6 {
+            for c in r..6 {
+                let d = dot(&rows[r], &rows[c]);
+                a[r][c] = d;
+                a[c][r] = d;
             }
         }
-        let sigma2 = smallest_eigenvalue(&a, shift, config.iterations, &mut ws.task_space);
-        let lambda = damping_for(&config.damping, sqrt(sigma2));
-        let m = a + SMatrix::<T, 6, 6>::identity() * (lambda * lambda);
-        refuse_singular(config, sigma2)?;
-        let chol = Cholesky::new(m).ok_or(SolveError::Singular {
-            sigma_min: crate::scalar::to_f64(sqrt(sigma2)),
-        })?;
-        let y = chol.solve(&xw);
-        (jw.transpose() * y, sigma2, lambda)
+        screen_inputs(&a, xw, &x, cols)?;
+        let big = (0..6).fold(T::one(), |t, i| t + a[i][i]);
+        if let Some(sw) = &sw {
+            for i in 0..6 {
+                if !(sw[i] > T::zero()) {
+                    a[i][i] = big;
+                }
+            }
+        }
+        let (sigma, lambda, y) = conditioned_solve(&a, xw, config, &mut ws.task_space)?;
+        (jw.map(|c| dot(&c, &y)), sigma, lambda)
     };
 
-    let residual = xi - j * qdot;
-    let rw = residual.component_mul(&sw);
-    let denom = xw.amax();
+    // xi - J qdot, unweighted (then weighted for the relative residual), column by column:
+    // each step is one independent update of all six rows.
+    let residual: [T; 6] = cols.iter().zip(&qdot).fold(x, |acc, (c, &q)| {
+        core::array::from_fn(|r| acc[r] - c[r] * q)
+    });
+    let rw = match &sw {
+        Some(sw) => core::array::from_fn(|r| sw[r] * residual[r]),
+        None => residual,
+    };
+    let denom = amax(xw);
     let relative_residual = if denom > T::zero() {
-        // Ratio of norms computed on scaled vectors (fixed-point range).
-        sqrt((rw / denom).norm_squared()) / sqrt((xw / denom).norm_squared())
+        let xx = dot(xw, xw);
+        if wide_range::<T>() && xx > from_f64(1e-30) && xx < from_f64(1e30) {
+            // Floating point needs no scaling while the squares stay well inside its range.
+            (dot(&rw, &rw) / xx).sqrt()
+        } else {
+            // Ratio of norms computed on scaled vectors (fixed-point range); |rw| <= |xw| for
+            // a (damped) least-squares residual, so the ratio of the squares stays in range.
+            let rs = rw.map(|v| v / denom);
+            let xs = xw.map(|v| v / denom);
+            sqrt(dot(&rs, &rs) / dot(&xs, &xs))
+        }
     } else {
         T::zero()
     };
@@ -377,10 +760,10 @@ pub fn solve<T: Real>(
         Quality::Exact
     };
     Ok(Solution {
-        qdot,
-        residual,
+        qdot: Joints::from(qdot),
+        residual: Twist::from(residual),
         relative_residual,
-        sigma_min: sqrt(sigma2),
+        sigma_min: sigma,
         damping: lambda,
         quality,
     })
@@ -569,6 +952,197 @@ mod tests {
             jv.transpose() * (jv * jv.transpose()).try_inverse().unwrap() * xi.fixed_rows::<3>(0);
         assert!((s.qdot - min_norm).amax() < 1e-10);
         assert_eq!(s.quality, Quality::Exact);
+    }
+
+    /// J^T J (N = 5) or J J^T (N = 6) of a random in-limit configuration, plus a small
+    /// random diagonal.
+    fn random_spd<const N: usize>(seed: &mut u64) -> SMatrix<f64, N, N> {
+        let r = Robot::<f64>::lynx();
+        let mut next = || {
+            *seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (*seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let q = Joints::from_fn(|i, _| r.lower[i] + (r.upper[i] - r.lower[i]) * next());
+        let j = jacobian(&r, &q);
+        let (jtj, jjt) = (j.transpose() * j, j * j.transpose());
+        let d: [f64; 6] = core::array::from_fn(|_| 0.01 * next());
+        SMatrix::from_fn(|i, k| {
+            let g = if N == 5 { jtj[(i, k)] } else { jjt[(i, k)] };
+            if i == k { g + d[i] } else { g }
+        })
+    }
+
+    fn rows<const N: usize>(a: &SMatrix<f64, N, N>) -> [[f64; N]; N] {
+        core::array::from_fn(|i| core::array::from_fn(|k| a[(i, k)]))
+    }
+
+    fn factors_solve_as_nalgebra<const N: usize>(seed: &mut u64, trial: usize) {
+        let a = random_spd::<N>(seed);
+        let shift = 1e-3 * (trial % 3) as f64;
+        let b = SVector::<f64, N>::from_fn(|i, _| 0.3 - 0.1 * i as f64);
+        let want = Cholesky::new(a + SMatrix::<f64, N, N>::identity() * shift)
+            .unwrap()
+            .solve(&b);
+        let scale = want.amax();
+        let check = |got: &[f64; N], what: &str| {
+            for (i, g) in got.iter().enumerate() {
+                assert!(
+                    (g - want[i]).abs() < 1e-10 * scale,
+                    "{what} N={N} trial {trial}: {got:?} vs {want}"
+                );
+            }
+        };
+        let m = rows(&a);
+        let rhs: [f64; N] = core::array::from_fn(|i| b[i]);
+        let mut x = rhs;
+        Factor::new(&m, shift).unwrap().solve_mut(&mut x);
+        check(&x, "L L^T");
+        let ldl = Ldl::new(&m, shift).unwrap();
+        let mut x = rhs;
+        ldl.solve_mut(&mut x);
+        check(&x, "L D L^T");
+        // The paired solve gives each right-hand side exactly what a single one does.
+        let other: [f64; N] = core::array::from_fn(|i| 1.0 - 0.4 * i as f64);
+        let (mut y, mut z) = (rhs, other);
+        ldl.solve2_mut(&mut y, &mut z);
+        let mut z1 = other;
+        ldl.solve_mut(&mut z1);
+        assert_eq!((y, z), (x, z1));
+    }
+
+    #[test]
+    fn array_factors_solve_as_nalgebra_cholesky_does() {
+        let mut seed = 5u64;
+        for trial in 0..100 {
+            factors_solve_as_nalgebra::<5>(&mut seed, trial);
+            factors_solve_as_nalgebra::<6>(&mut seed, trial);
+        }
+        // Not positive definite: both refuse, as nalgebra does.
+        let mut m = [[0.0; 5]; 5];
+        for (i, row) in m.iter_mut().enumerate() {
+            row[i] = 1.0;
+        }
+        m[3][3] = -1e-9;
+        assert!(Factor::new(&m, 0.0).is_none());
+        assert!(Ldl::new(&m, 0.0).is_none());
+        assert!(Ldl::new(&m, 1e-3).is_some());
+    }
+
+    #[test]
+    fn unshifted_and_shifted_inverse_iterations_agree_on_the_smallest_eigenvalue() {
+        // The floating-point path (L D L^T of J^T J itself) against the fixed-point one
+        // (shifted L L^T), both run to convergence, and against the eigenvalues.
+        let mut seed = 17u64;
+        for _ in 0..200 {
+            let a = random_spd::<5>(&mut seed);
+            let m = rows(&a);
+            let want = a.symmetric_eigenvalues().min();
+            let mut v1 = Workspace::<f64>::new().joint_space;
+            let mut v2 = v1;
+            let (unshifted, u) = Ldl::new(&m, 0.0)
+                .unwrap()
+                .smallest_eigenvalue_and_solve(80, &mut v1, &[1.0, 2.0, 3.0, 4.0, 5.0])
+                .unwrap();
+            let shifted = smallest_eigenvalue_shifted(&m, 1e-4, 80, &mut v2);
+            assert!(
+                (unshifted - want).abs() < 1e-9 * (1.0 + want),
+                "{unshifted} vs {want}"
+            );
+            assert!(
+                (shifted - want).abs() < 1e-9 * (1.0 + want),
+                "{shifted} vs {want}"
+            );
+            // The solve that rode along is a^-1 rhs.
+            let back = a * SVector::<f64, 5>::from_column_slice(&u);
+            for (i, x) in back.iter().enumerate() {
+                assert!(
+                    (x - (i + 1) as f64).abs() < 1e-9 * (1.0 + u[i].abs()),
+                    "{back}"
+                );
+            }
+            // Both leave a unit eigenvector behind.
+            let n1 = v1.iter().map(|x| x * x).sum::<f64>();
+            assert!((n1 - 1.0).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn f32_damped_solve_at_the_singular_elbow_falls_back_and_stays_bounded() {
+        // In f32 the unshifted factor of the rank-4 J^T J either fails or is tiny-pivoted:
+        // either way sigma comes out near zero and the full damping applies.
+        let q = [0.0f32, 0.5, -core::f32::consts::FRAC_PI_2, 0.3, 0.0];
+        let j = jacobian(&Robot::<f32>::lynx(), &Joints::from_row_slice(&q));
+        let xi = Twist::from_row_slice(&[0.1f32, 0.0, 0.05, 0.0, 0.2, 0.0]);
+        let s = solve(&j, &xi, &SolverConfig::damped(), &mut Workspace::new()).unwrap();
+        assert!(s.sigma_min < 1e-3, "{}", s.sigma_min);
+        assert!((s.damping - 0.02).abs() < 1e-5, "{}", s.damping);
+        assert!(s.qdot.norm() <= xi.norm() / (2.0 * 0.02) * 1.001);
+        assert_eq!(s.quality, Quality::Infeasible);
+    }
+
+    #[test]
+    fn every_non_finite_entry_is_reported_at_its_index_xi_first() {
+        let j0 = j_at([0.3, 0.2, 0.4, -0.5, 0.7]);
+        let xi0 = Twist::from_row_slice(&[0.05, -0.02, 0.03, 0.1, 0.0, 0.2]);
+        let position_only = SolverConfig {
+            weights: Some(SVector::from_row_slice(&[1.0, 1.0, 1.0, 0.0, 0.0, 0.0])),
+            ..SolverConfig::damped()
+        };
+        for cfg in [
+            SolverConfig::damped(),
+            SolverConfig::least_squares(),
+            position_only,
+        ] {
+            for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+                for index in 0..30 {
+                    let mut j = j0;
+                    j[index] = bad;
+                    let mut ws = Workspace::new();
+                    assert_eq!(
+                        solve(&j, &xi0, &cfg, &mut ws),
+                        Err(SolveError::NotFinite {
+                            field: "jacobian",
+                            index
+                        })
+                    );
+                    // Refused before the warm-start vector is touched.
+                    assert_eq!(ws, Workspace::new());
+                }
+                for index in 0..6 {
+                    let mut xi = xi0;
+                    xi[index] = bad;
+                    let mut j = j0;
+                    j[29 - index] = bad;
+                    assert_eq!(
+                        solve(&j, &xi, &cfg, &mut Workspace::new()),
+                        Err(SolveError::NotFinite { field: "xi", index })
+                    );
+                }
+            }
+        }
+        // A bad xi is named before a bad weight, a bad weight before the arithmetic.
+        let mut xi = xi0;
+        xi[2] = f64::NAN;
+        let negative = SolverConfig {
+            weights: Some(SVector::from_row_slice(&[1.0, -1.0, 1.0, 1.0, 1.0, 1.0])),
+            ..SolverConfig::damped()
+        };
+        assert_eq!(
+            solve(&j0, &xi, &negative, &mut Workspace::new()),
+            Err(SolveError::NotFinite {
+                field: "xi",
+                index: 2
+            })
+        );
+        assert_eq!(
+            solve(&j0, &xi0, &negative, &mut Workspace::new()),
+            Err(SolveError::NegativeWeight {
+                index: 1,
+                value: -1.0
+            })
+        );
     }
 
     #[test]

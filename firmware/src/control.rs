@@ -208,7 +208,10 @@ impl<T: Real> Tracker<T> {
 
     /// The soft start and stop factor of the time scale.
     fn ramp(&self, motion: &Motion<T>, config: &ControlConfig<T>) -> T {
-        if !motion.is_abrupt() || !(config.ramp > T::zero()) {
+        // A NaN ramp disables it too.
+        if !motion.is_abrupt()
+            || config.ramp.partial_cmp(&T::zero()) != Some(core::cmp::Ordering::Greater)
+        {
             return T::one();
         }
         let up = ((self.elapsed + config.period) / config.ramp).min(T::one());

@@ -147,10 +147,10 @@ impl Faults {
                 "`faults.host_latency_periods` and `host_jitter_periods` are allowed 0 ..= 50"
             );
         }
-        if let Some(c) = self.limp_channel {
-            if c > 5 {
-                anyhow::bail!("`faults.limp_channel` = {c} is out of range: allowed 0 ..= 5");
-            }
+        if let Some(c) = self.limp_channel
+            && c > 5
+        {
+            anyhow::bail!("`faults.limp_channel` = {c} is out of range: allowed 0 ..= 5");
         }
         if self.limp_channel.is_some() != self.limp_at.is_some() {
             anyhow::bail!("`faults.limp_channel` and `faults.limp_at` go together");

@@ -169,7 +169,7 @@ fn angle_between(a: &Matrix3<f64>, b: &Matrix3<f64>) -> f64 {
 impl<'a> Run<'a> {
     fn new(scenario: &'a Scenario) -> Result<Self> {
         let plant_config = scenario.plant_config();
-        let calibration = plant_config.calibration.clone();
+        let calibration = plant_config.calibration;
         let arm = if scenario.plant.physics {
             Arm::Physical(Box::new(
                 Plant::new(&plant_config).context("building the plant")?,
@@ -177,7 +177,7 @@ impl<'a> Run<'a> {
         } else {
             Arm::Kinematic {
                 q: scenario.plant.start,
-                calibration: calibration.clone(),
+                calibration,
                 t: 0.0,
             }
         };
@@ -343,10 +343,10 @@ impl<'a> Run<'a> {
                 }
                 Arm::Kinematic { q, calibration, t } => {
                     for (j, x) in q.iter_mut().enumerate() {
-                        if let Some(a) = calibration.angle_of_pulse(j, pulses[j]) {
-                            if pulses[j] > 0.0 {
-                                *x = a;
-                            }
+                        if let Some(a) = calibration.angle_of_pulse(j, pulses[j])
+                            && pulses[j] > 0.0
+                        {
+                            *x = a;
                         }
                     }
                     *t += DT;

@@ -26,7 +26,11 @@ fn every_shipped_scenario_meets_its_expected_outcome() {
             assert_eq!(r.samples.len() as u64, sum.ticks.1, "{}", sum.name);
         }
         for w in r.samples.windows(2) {
-            assert!((w[1].t - w[0].t - s.firmware.control_period).abs() < 1e-9, "{}", sum.name);
+            assert!(
+                (w[1].t - w[0].t - s.firmware.control_period).abs() < 1e-9,
+                "{}",
+                sum.name
+            );
         }
     }
     assert!(failures.is_empty(), "{}", failures.join("\n"));

@@ -190,31 +190,16 @@ impl<T: Real> Robot<T> {
             positive("max_speed", s)?;
         }
         range("gripper", 0, d.gripper[0], d.gripper[1])?;
-        Ok(Robot {
-            d1: from_f32(d.d1),
-            a2: from_f32(d.a2),
-            a3: from_f32(d.a3),
-            d5: from_f32(d.d5),
-            lower: Joints::from_fn(|i, _| from_f32(d.lower.get(i).copied().unwrap_or(0.0))),
-            upper: Joints::from_fn(|i, _| from_f32(d.upper.get(i).copied().unwrap_or(0.0))),
-            max_speed: Joints::from_fn(|i, _| from_f32(d.max_speed.get(i).copied().unwrap_or(0.0))),
-            still_speed: from_f32(d.still_speed),
-            gripper: [from_f32(d.gripper[0]), from_f32(d.gripper[1])],
-            gripper_speed: from_f32(d.gripper_speed),
-            description: *d,
-        })
+        Ok(Self::unchecked(d))
     }
 
     /// The Lynx arm of [`RobotDescription::LYNX`].
     pub fn lynx() -> Self {
-        // The built-in description is valid; its checks cannot fail, but a panic-free
-        // fallback keeps this path free of `unwrap`.
-        match Self::new(&RobotDescription::LYNX) {
-            Ok(r) => r,
-            Err(_) => Self::unchecked(&RobotDescription::LYNX),
-        }
+        // The built-in description is valid (`lynx_is_valid_and_matches_the_toolbox`).
+        Self::unchecked(&RobotDescription::LYNX)
     }
 
+    /// Converts without validating (the built-in description, or one already checked).
     fn unchecked(d: &RobotDescription) -> Self {
         Robot {
             d1: from_f32(d.d1),

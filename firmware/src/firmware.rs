@@ -40,7 +40,8 @@ use crate::preflight::{Plan, PreflightConfig, run as preflight};
 use crate::robot::{JOINTS, Joints, Robot, RobotDescription, RobotError};
 use crate::scalar::{Real, from_f32, from_f64, is_finite, to_f32};
 use crate::servo::{
-    Calibration, CalibrationError, Channel, Command as ServoCommand, GripperTarget, Servos,
+    Calibration, CalibrationError, Channel, ChannelMove, Command as ServoCommand, GripperTarget,
+    Servos,
 };
 use crate::trajectory::{Motion, TrajectoryError};
 
@@ -141,6 +142,8 @@ pub struct Firmware<T: Real> {
     /// The joints last sent to the servos (the commanded ones led by the latency).
     servo_q: Joints<T>,
     gripper: T,
+    /// The gripper opening last sent to its servo.
+    gripper_sent: Option<T>,
     outputs_on: bool,
     loaded: Option<Loaded<T>>,
     running: Option<Running<T>>,
@@ -172,7 +175,9 @@ pub fn invalid_motion(e: &TrajectoryError) -> InvalidField {
         "radius" => Field::Radius,
         "u" => Field::AxisU,
         "v" => Field::AxisV,
-        "omega" | "omega * duration" => Field::Omega,
+        "omega" | "omega * duration" | "radius * omega" => Field::Omega,
+        "(end - start) / duration" => Field::Duration,
+        "segment length / points.duration" => Field::WaypointDuration,
         "phase" => Field::Phase,
         "qdot" => Field::Qdot,
         "max_duration" => Field::MaxDuration,
@@ -261,6 +266,7 @@ impl<T: Real> Firmware<T> {
             qdot_cmd: Joints::zeros(),
             servo_q: Joints::zeros(),
             gripper: T::zero(),
+            gripper_sent: None,
             outputs_on: false,
             loaded: None,
             running: None,
@@ -416,10 +422,9 @@ impl<T: Real> Firmware<T> {
         servo: &mut impl ByteSink,
         host: &mut impl ByteSink,
     ) {
-        let gripper = Some(GripperTarget {
-            opening: self.gripper,
-            speed: None,
-        });
+        // The gripper moves on its own line at its speed limit: in the joints' T-timed group
+        // its S would stretch the whole group, and without S it would snap across.
+        let gripper: Option<GripperTarget<T>> = None;
         let speeds = self.robot.max_speed;
         let mv = if cmd.step {
             self.servo_q = cmd.q;
@@ -460,6 +465,26 @@ impl<T: Real> Firmware<T> {
                     servo,
                 );
                 self.outputs_on = true;
+                if self.gripper_sent != Some(self.gripper) {
+                    let g = self.servos.gripper();
+                    if let (Ok(pulse), Ok(speed)) = (
+                        g.opening_to_pulse(self.gripper),
+                        g.speed(self.robot.gripper_speed),
+                    ) {
+                        let moves = [ChannelMove {
+                            pulse,
+                            speed: Some(speed),
+                        }];
+                        self.servo_write(
+                            &ServoCommand::Move {
+                                moves: &moves,
+                                time_ms: None,
+                            },
+                            servo,
+                        );
+                        self.gripper_sent = Some(self.gripper);
+                    }
+                }
             }
             Err(_) => self.enter_fault(
                 Fault::NonFinite {
@@ -613,7 +638,9 @@ impl<T: Real> Firmware<T> {
                 self.answer(id, kind, ack, host);
             }
             Request::SetCalibration(cal) => {
-                if self.state != State::Idle {
+                // Only before the first move: with the servos driven, the board holds pulses
+                // of the old calibration and the next move would jump to the new one.
+                if self.state != State::Idle || self.outputs_on {
                     return self.wrong_state(id, kind, host);
                 }
                 match Servos::new(&cal) {

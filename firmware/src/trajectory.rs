@@ -39,6 +39,9 @@ pub const MAX_RATE: f32 = 100.0;
 pub const MAX_ANGLE: f32 = 100.0;
 /// Largest total phase |omega| * duration of a periodic term (rad): 100 turns.
 pub const MAX_PHASE: f32 = 628.0;
+/// Largest tool speed a Cartesian motion may ask for (m/s): far beyond the arm (about
+/// 1 m/s at its speed limits), and it keeps fixed-point products in range.
+pub const MAX_SPEED: f32 = 10.0;
 /// Closest the tool point may come to the base axis, where theta = atan2(y, x) is undefined (m).
 pub const MIN_AXIS_DISTANCE: f64 = 1e-3;
 
@@ -280,6 +283,28 @@ fn point<T: Real>(field: &'static str, p: &[f32; 3]) -> Result<Vector3<T>, Traje
     Ok(Vector3::new(from_f32(p[0]), from_f32(p[1]), from_f32(p[2])))
 }
 
+fn distance(a: &[f32; 3], b: &[f32; 3]) -> f32 {
+    let sq: f64 = a
+        .iter()
+        .zip(b.iter())
+        .map(|(x, y)| (f64::from(*x) - f64::from(*y)) * (f64::from(*x) - f64::from(*y)))
+        .sum();
+    libm::sqrt(sq) as f32
+}
+
+fn speed_bound(field: &'static str, dist: f32, duration: f32) -> Result<(), TrajectoryError> {
+    let speed = dist / duration;
+    // NaN fails too.
+    if speed.is_nan() || speed > MAX_SPEED {
+        return Err(TrajectoryError::OutOfRange {
+            field,
+            value: speed,
+            limit: MAX_SPEED,
+        });
+    }
+    Ok(())
+}
+
 fn phase_bound(field: &'static str, omega: f32, total: f32) -> Result<(), TrajectoryError> {
     let phase = omega.abs() * total;
     if phase > MAX_PHASE {
@@ -413,10 +438,12 @@ impl<T: Real> Motion<T> {
                 orientation,
             } => {
                 let d = duration("duration", *d)?;
+                let (start, end) = (point("start", a)?, point("end", b)?);
+                speed_bound("(end - start) / duration", distance(a, b), d)?;
                 Ok(Motion {
                     kind: Kind::Line {
-                        start: point("start", a)?,
-                        end: point("end", b)?,
+                        start,
+                        end,
                         orientation: orientation_law(orientation, robot.d1, d)?,
                     },
                     duration: from_f32(d),
@@ -443,6 +470,7 @@ impl<T: Real> Motion<T> {
                     });
                 }
                 bounded("omega", *omega, MAX_RATE)?;
+                speed_bound("radius * omega", r * omega.abs(), 1.0)?;
                 phase_bound("omega * duration", *omega, d)?;
                 bounded("phase", *phase, MAX_ANGLE)?;
                 let (uu, vv) = (point::<f64>("u", u)?, point::<f64>("v", v)?);
@@ -489,10 +517,16 @@ impl<T: Real> Motion<T> {
                     } else {
                         robot.lower[i]
                     };
-                    let t = ((limit - start[i]) / rate).max(T::zero());
-                    if t < end {
-                        end = t;
-                        stopping_joint = Some(i);
+                    // Compared before dividing: a tiny rate would make the quotient overflow
+                    // fixed point; a limit that is not reached in time does not end the motion.
+                    // Distance to that limit in the direction of motion.
+                    let room = (limit - start[i]).abs();
+                    if room <= rate.abs() * end {
+                        let t = room / rate.abs();
+                        if t < end {
+                            end = t;
+                            stopping_joint = Some(i);
+                        }
                     }
                 }
                 Ok(Motion {
@@ -566,6 +600,13 @@ impl<T: Real> Motion<T> {
                     } else {
                         duration("points.duration", *d)?
                     };
+                    if let Some(prev) = k.checked_sub(1).and_then(|j| points.get(j)) {
+                        speed_bound(
+                            "segment length / points.duration",
+                            distance(&prev.position, position),
+                            d,
+                        )?;
+                    }
                     total += from_f32(d);
                     let cp = CartesianPoint {
                         position: point("points.position", position)?,

@@ -234,6 +234,14 @@ pub struct LoadOptions {
     pub may_slow_down: bool,
 }
 
+/// Largest tracker gain (1/s): beyond the control rate it only amplifies noise, and it
+/// keeps the products inside fixed-point range.
+pub const MAX_GAIN: f32 = 100.0;
+/// Smallest time scale of a motion (a motion 1000 times slower than written).
+pub const MIN_SPEED_SCALE: f32 = 1e-3;
+/// Largest |coordinate| of a keep-out zone (m).
+pub const MAX_KEEP_OUT_COORDINATE: f32 = 10.0;
+
 /// Longest servo latency a motion may lead by (s).
 pub const MAX_LEAD: f32 = 0.2;
 
@@ -259,6 +267,14 @@ impl LoadOptions {
         } = self.tracker
         {
             check(Field::KPosition, None, k_position, Rule::AtLeast, 0.0)?;
+            check(Field::KPosition, None, k_position, Rule::AtMost, MAX_GAIN)?;
+            check(
+                Field::KOrientation,
+                None,
+                k_orientation,
+                Rule::AtMost,
+                MAX_GAIN,
+            )?;
             check(Field::KOrientation, None, k_orientation, Rule::AtLeast, 0.0)?;
         }
         check(
@@ -277,7 +293,13 @@ impl LoadOptions {
         )?;
         check(Field::Lead, None, self.lead, Rule::AtLeast, 0.0)?;
         check(Field::Lead, None, self.lead, Rule::AtMost, MAX_LEAD)?;
-        check(Field::SpeedScale, None, self.speed_scale, Rule::Above, 0.0)?;
+        check(
+            Field::SpeedScale,
+            None,
+            self.speed_scale,
+            Rule::AtLeast,
+            MIN_SPEED_SCALE,
+        )?;
         check(Field::SpeedScale, None, self.speed_scale, Rule::AtMost, 1.0)?;
         check(
             Field::Gripper,
@@ -315,14 +337,20 @@ pub struct KeepOut {
 }
 
 impl KeepOut {
-    /// Checks that every number is finite and every box has min <= max on each axis.
+    /// Checks that every number is within +-MAX_KEEP_OUT_COORDINATE and every box has
+    /// min <= max on each axis.
     pub fn validate(&self) -> Result<(), InvalidField> {
+        let m = MAX_KEEP_OUT_COORDINATE;
         if let Some(z) = self.floor_z {
             check(Field::FloorZ, None, z, Rule::Finite, 0.0)?;
+            check(Field::FloorZ, None, z, Rule::AtLeast, -m)?;
+            check(Field::FloorZ, None, z, Rule::AtMost, m)?;
         }
         for (i, b) in (0u8..).zip(self.boxes.iter()) {
             for (lo, hi) in b.min.iter().zip(b.max.iter()) {
                 check(Field::BoxMin, Some(i), *lo, Rule::Finite, 0.0)?;
+                check(Field::BoxMin, Some(i), *lo, Rule::AtLeast, -m)?;
+                check(Field::BoxMax, Some(i), *hi, Rule::AtMost, m)?;
                 check(Field::BoxMax, Some(i), *hi, Rule::AtLeast, *lo)?;
             }
         }

@@ -730,7 +730,7 @@ fn load_options_validation_names_field_value_and_limit() {
     };
     assert_eq!(
         zero.validate(&robot).unwrap_err().to_string(),
-        "speed_scale = 0, must be above 0"
+        "speed_scale = 0, must be at least 0.001"
     );
     let wide = LoadOptions {
         gripper: 0.031,

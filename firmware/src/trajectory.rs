@@ -704,6 +704,31 @@ impl<T: Real> Motion<T> {
     }
 }
 
+/// The waypoints around time `tc` and the time scaling there: (segment start, segment end,
+/// s, ds/dt). ds/dt is zero outside the motion (`moving` false) and before t = 0.
+fn waypoint_segment<T: Real, P: Copy>(
+    points: &[P],
+    duration: impl Fn(&P) -> T,
+    sc: TimeScaling,
+    t: T,
+    tc: T,
+    moving: bool,
+) -> Result<(P, P, T, T), TrajectoryError> {
+    let too_few = TrajectoryError::TooFewWaypoints {
+        count: points.len(),
+    };
+    let (i, tau, d) = segment(points.iter().map(&duration), tc).ok_or(too_few)?;
+    let (Some(a), Some(b)) = (points.get(i - 1), points.get(i)) else {
+        return Err(too_few);
+    };
+    let (s, ds) = if t <= T::zero() {
+        (T::zero(), T::zero())
+    } else {
+        scaling(sc, tau, d)
+    };
+    Ok((*a, *b, s, if moving { ds } else { T::zero() }))
+}
+
 fn periodic<T: Real>(offset: T, amplitude: T, omega: T, t: T) -> (T, T) {
     let (s, c) = wrap_angle(omega * t).sin_cos();
     (offset + amplitude * s, amplitude * omega * c)
@@ -870,47 +895,18 @@ impl<T: Real> Trajectory<T> for Motion<T> {
                 points,
                 scaling: sc,
             } => {
-                let Some((i, tau, d)) = segment(points.iter().map(|p| p.duration), tc) else {
-                    return Err(TrajectoryError::TooFewWaypoints {
-                        count: points.len(),
-                    });
-                };
-                let (Some(a), Some(b)) = (points.get(i - 1), points.get(i)) else {
-                    return Err(TrajectoryError::TooFewWaypoints {
-                        count: points.len(),
-                    });
-                };
-                let (s, ds) = if t <= T::zero() {
-                    (T::zero(), T::zero())
-                } else {
-                    scaling(*sc, tau, d)
-                };
+                let (a, b, s, ds) = waypoint_segment(points, |p| p.duration, *sc, t, tc, moving)?;
                 let dq = b.q - a.q;
                 Ok(Sample::Joint(JointSample {
                     q: a.q + dq * s,
-                    qdot: if moving { dq * ds } else { Joints::zeros() },
+                    qdot: dq * ds,
                 }))
             }
             Kind::CartesianWaypoints {
                 points,
                 scaling: sc,
             } => {
-                let Some((i, tau, d)) = segment(points.iter().map(|p| p.duration), tc) else {
-                    return Err(TrajectoryError::TooFewWaypoints {
-                        count: points.len(),
-                    });
-                };
-                let (Some(a), Some(b)) = (points.get(i - 1), points.get(i)) else {
-                    return Err(TrajectoryError::TooFewWaypoints {
-                        count: points.len(),
-                    });
-                };
-                let (s, ds) = if t <= T::zero() {
-                    (T::zero(), T::zero())
-                } else {
-                    scaling(*sc, tau, d)
-                };
-                let ds = if moving { ds } else { T::zero() };
+                let (a, b, s, ds) = waypoint_segment(points, |p| p.duration, *sc, t, tc, moving)?;
                 let p = a.position + (b.position - a.position) * s;
                 let v = (b.position - a.position) * ds;
                 let pitch = (a.pitch + (b.pitch - a.pitch) * s, (b.pitch - a.pitch) * ds);

@@ -83,12 +83,12 @@ pub struct Trig<T: Real> {
 impl<T: Real> Trig<T> {
     /// Evaluates the sines and cosines at `q`.
     pub fn new(q: &Joints<T>) -> Self {
-        let (s1, c1) = q[0].sin_cos();
-        let (s2, c2) = q[1].sin_cos();
-        let (s3, c3) = q[2].sin_cos();
-        let (s23, c23) = (q[1] + q[2]).sin_cos();
-        let (s234, c234) = (q[1] + q[2] + q[3]).sin_cos();
-        let (s5, c5) = q[4].sin_cos();
+        let (s1, c1) = q[0].sincos();
+        let (s2, c2) = q[1].sincos();
+        let (s3, c3) = q[2].sincos();
+        let (s23, c23) = (q[1] + q[2]).sincos();
+        let (s234, c234) = (q[1] + q[2] + q[3]).sincos();
+        let (s5, c5) = q[4].sincos();
         Trig {
             s1,
             c1,
@@ -206,8 +206,8 @@ mod tests {
     use nalgebra::Matrix4;
 
     fn dh(a: f64, alpha: f64, d: f64, theta: f64) -> Matrix4<f64> {
-        let (st, ct) = theta.sin_cos();
-        let (sa, ca) = alpha.sin_cos();
+        let (st, ct) = theta.sincos();
+        let (sa, ca) = alpha.sincos();
         Matrix4::new(
             ct,
             -st * ca,

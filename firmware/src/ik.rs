@@ -291,11 +291,11 @@ pub fn solve<T: Real>(
     } else {
         T::zero()
     };
-    let (s1, c1) = q1_front.sin_cos();
+    let (s1, c1) = q1_front.sincos();
     let n = Vector3::new(-s1, c1, T::zero());
     // How far from feasible: the approach axis' angle out of the plane, or the wrist
     // centre's distance from it over a3, whichever is larger.
-    let angle_a = a.dot(&n).abs().clamp(T::zero(), T::one()).asin();
+    let angle_a = a.dot(&n).abs().clamp(T::zero(), T::one()).arcsin();
     let angle_w = w.dot(&n).abs() / robot.a3;
     let angle = if angle_a > angle_w { angle_a } else { angle_w };
     if angle > config.orientation_tolerance {
@@ -329,8 +329,8 @@ pub fn solve<T: Real>(
         let rad = radial * sign;
         let ar = (a[0] * c1 + a[1] * s1) * sign;
         let q234 = atan2(-a[2], ar);
-        let (s234, c234) = q234.sin_cos();
-        let (sq1, cq1) = q1.sin_cos();
+        let (s234, c234) = q234.sincos();
+        let (sq1, cq1) = q1.sincos();
         let basis = euler_rotation(sq1, cq1, -s234, c234, T::zero(), T::one());
         let m = basis.transpose() * r;
         let q5 = atan2(m[(1, 0)], m[(0, 0)]);

@@ -3,7 +3,8 @@
 //! `no_std`, no heap, no `unsafe`, generic over the scalar (`f32`, `f64`, fixed point).
 //! Layers, from the bottom: the robot description ([`robot`]), kinematics ([`fk`],
 //! [`jacobian`], [`twist`], [`ik`], [`singularity`]), motion ([`orientation`], [`motion`],
-//! [`trajectory`], [`preflight`], [`control`]), and the wires ([`servo`], [`link`]).
+//! [`trajectory`], [`preflight`], [`control`]), and the wires ([`servo`], [`link`], and the
+//! bench's [`lockstep`] clock line).
 #![no_std]
 #![forbid(unsafe_code)]
 #![deny(missing_docs)]
@@ -32,6 +33,7 @@ pub mod fk;
 pub mod ik;
 pub mod jacobian;
 pub mod link;
+pub mod lockstep;
 pub mod motion;
 pub mod orientation;
 pub mod preflight;

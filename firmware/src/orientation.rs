@@ -68,9 +68,9 @@ pub fn pitch_tolerance<T: Real>() -> T {
 
 /// R = R0 Rx(theta) Ry(phi) Rz(psi).
 pub fn rotation<T: Real>(e: &Euler<T>) -> Matrix3<T> {
-    let (st, ct) = e.theta.sin_cos();
-    let (sp, cp) = e.phi.sin_cos();
-    let (ss, cs) = e.psi.sin_cos();
+    let (st, ct) = e.theta.sincos();
+    let (sp, cp) = e.phi.sincos();
+    let (ss, cs) = e.psi.sincos();
     euler_rotation(st, ct, sp, cp, ss, cs)
 }
 
@@ -94,8 +94,8 @@ pub fn euler<T: Real>(r: &Matrix3<T>) -> Result<Euler<T>, OrientationError> {
 
 /// The rate matrix W at the given angles: omega = W (theta', phi', psi').
 pub fn w_matrix<T: Real>(e: &Euler<T>) -> Matrix3<T> {
-    let (st, ct) = e.theta.sin_cos();
-    let (sp, cp) = e.phi.sin_cos();
+    let (st, ct) = e.theta.sincos();
+    let (sp, cp) = e.phi.sincos();
     let (z, o) = (T::zero(), T::one());
     Matrix3::new(z, st, ct * cp, z, -ct, st * cp, o, z, sp)
 }
@@ -110,8 +110,8 @@ pub fn euler_rates<T: Real>(
     e: &Euler<T>,
     omega: &Vector3<T>,
 ) -> Result<Vector3<T>, OrientationError> {
-    let (st, ct) = e.theta.sin_cos();
-    let (sp, cp) = e.phi.sin_cos();
+    let (st, ct) = e.theta.sincos();
+    let (sp, cp) = e.phi.sincos();
     if cp.abs() < pitch_tolerance() {
         return Err(OrientationError::PitchSingular {
             phi: to_f64(e.phi),

@@ -730,7 +730,7 @@ fn waypoint_segment<T: Real, P: Copy>(
 }
 
 fn periodic<T: Real>(offset: T, amplitude: T, omega: T, t: T) -> (T, T) {
-    let (s, c) = wrap_angle(omega * t).sin_cos();
+    let (s, c) = wrap_angle(omega * t).sincos();
     (offset + amplitude * s, amplitude * omega * c)
 }
 
@@ -758,7 +758,7 @@ fn cartesian<T: Real>(
         psi: roll.0,
     };
     let rates = Vector3::new(theta_rate, pitch.1, roll.1);
-    if pitch.0.cos().abs() < crate::orientation::pitch_tolerance() {
+    if pitch.0.sincos().1.abs() < crate::orientation::pitch_tolerance() {
         return Err(TrajectoryError::Orientation(
             OrientationError::PitchSingular {
                 phi: to_f64(pitch.0),
@@ -861,7 +861,7 @@ impl<T: Real> Trajectory<T> for Motion<T> {
                 phase,
                 orientation,
             } => {
-                let (s, c) = wrap_angle(*omega * tc + *phase).sin_cos();
+                let (s, c) = wrap_angle(*omega * tc + *phase).sincos();
                 let p = center + (u * c + v * s) * *radius;
                 let vel = if moving {
                     (v * c - u * s) * (*radius * *omega)

@@ -27,9 +27,13 @@ use lynx_plant::{DT, PhysicalCalibration, Plant};
 
 use crate::board::VirtualSsc32;
 use crate::faults::Injector;
-use crate::port::{FirmwarePort, in_process};
-use crate::record::{Outcome, RunRecord, Sample, Summary};
-use crate::scenario::{Analysis, Expected, Scenario};
+use crate::port::{FirmwareChoice, FirmwarePort, in_process};
+use crate::record::{Agreement, CostStats, Outcome, RunRecord, Sample, Summary};
+use crate::scenario::{Analysis, Expected, ScalarChoice, Scenario};
+
+/// Largest difference of commanded joints between a board and the in-process firmware that
+/// still counts as agreement (rad).
+pub const AGREEMENT_LIMIT: f64 = 1e-6;
 
 /// The host side of the link: request ids, tick numbers, framing.
 pub struct Host {
@@ -111,6 +115,11 @@ impl Host {
         out
     }
 
+    /// Decodes bytes that are whole frames without touching this host's decoder or counts.
+    fn replies_of(mut self, bytes: &[u8]) -> Vec<Reply> {
+        self.replies(bytes)
+    }
+
     /// Frames from the firmware that did not decode.
     pub fn link_errors(&self) -> u32 {
         self.decoder.counters().errors()
@@ -130,7 +139,15 @@ enum Arm {
 /// One run in progress.
 struct Run<'a> {
     scenario: &'a Scenario,
+    firmware: FirmwareChoice,
+    scalar: ScalarChoice,
     port: Box<dyn FirmwarePort>,
+    /// The in-process firmware fed the same bytes, when the firmware runs on a board: what
+    /// it answers is compared with the board's every period.
+    shadow: Option<(Box<dyn FirmwarePort>, Host)>,
+    agreement: Agreement,
+    /// What the board reported each period cost, with whether a motion was running.
+    costs: Vec<(u32, bool)>,
     host: Host,
     board: VirtualSsc32,
     arm: Arm,
@@ -167,7 +184,7 @@ fn angle_between(a: &Matrix3<f64>, b: &Matrix3<f64>) -> f64 {
 }
 
 impl<'a> Run<'a> {
-    fn new(scenario: &'a Scenario) -> Result<Self> {
+    fn new(scenario: &'a Scenario, firmware: &FirmwareChoice) -> Result<Self> {
         let plant_config = scenario.plant_config();
         let calibration = plant_config.calibration;
         let arm = if scenario.plant.physics {
@@ -189,9 +206,19 @@ impl<'a> Run<'a> {
         }
         start_pulses[5] = calibration.pulse_of_opening(plant_config.gripper_start);
         let period = scenario.firmware.control_period;
+        let scalar = firmware.scalar(scenario.firmware.scalar);
+        let shadow = match firmware {
+            FirmwareChoice::InProcess => None,
+            FirmwareChoice::Qemu { .. } => Some((in_process(scalar)?, Host::default())),
+        };
         Ok(Run {
             scenario,
-            port: in_process(scenario.firmware.scalar)?,
+            firmware: firmware.clone(),
+            scalar,
+            port: firmware.start(scalar)?,
+            shadow,
+            agreement: Agreement::default(),
+            costs: Vec::new(),
             host: Host::default(),
             board: VirtualSsc32::new(),
             arm,
@@ -245,7 +272,10 @@ impl<'a> Run<'a> {
             .then(|| self.measured_q().map(|x| x as f32));
         if self.injector.resets_now(self.t, self.period) && !self.reset_done {
             // Power cycle: a fresh firmware that knows nothing of the motion.
-            self.port = in_process(self.scenario.firmware.scalar)?;
+            self.port = self.firmware.start(self.scalar)?;
+            if let Some(shadow) = &mut self.shadow {
+                *shadow = (in_process(self.scalar)?, Host::default());
+            }
             self.reset_done = true;
             self.notes
                 .push(format!("firmware reset at t = {:.2} s", self.t));
@@ -254,9 +284,30 @@ impl<'a> Run<'a> {
             self.host.tick(self.t, feedback)?;
         }
         let bytes = self.injector.to_firmware(self.host.take());
-        let out = self.port.period(&bytes).context("firmware period")?;
+        let out = self.port.period(&bytes).with_context(|| {
+            format!(
+                "firmware period {} ({})",
+                self.periods,
+                self.port.describe()
+            )
+        })?;
+        if let Some((shadow, shadow_host)) = &mut self.shadow {
+            let expected = shadow
+                .period(&bytes)
+                .context("in-process firmware period")?;
+            let board = Host::default().replies_of(&out.host);
+            let own = shadow_host.replies(&expected.host);
+            self.agreement
+                .compare(&board, &own, out.servo == expected.servo);
+        }
         let host_bytes = self.injector.to_host(&out.host);
         let replies = self.host.replies(&host_bytes);
+        if let Some(cost) = out.cost {
+            let running = replies
+                .iter()
+                .any(|r| matches!(r, Reply::Status(s) if s.state == State::Running));
+            self.costs.push((cost, running));
+        }
         self.fresh_status = false;
         for r in &replies {
             if let Reply::Status(s) = r {
@@ -561,13 +612,22 @@ pub fn error_summary(s: &Scenario, error: &str) -> Summary {
         fault: None,
         preflight: None,
         metrics: BTreeMap::new(),
+        firmware: String::new(),
+        tick_cost: None,
+        agreement: None,
+        resources: None,
     }
 }
 
-/// Runs one scenario to its record.
+/// Runs one scenario to its record, with the firmware in this process.
 pub fn run_scenario(scenario: &Scenario) -> Result<RunRecord> {
+    run_scenario_with(scenario, &FirmwareChoice::InProcess)
+}
+
+/// Runs one scenario to its record with the firmware `firmware`.
+pub fn run_scenario_with(scenario: &Scenario, firmware: &FirmwareChoice) -> Result<RunRecord> {
     let started = Instant::now();
-    let mut run = Run::new(scenario)?;
+    let mut run = Run::new(scenario, firmware)?;
     let robot_desc = RobotDescription::LYNX;
     let configuration = Configuration {
         control_period_us: (scenario.firmware.control_period * 1e6).round() as u32,
@@ -599,7 +659,17 @@ pub fn run_scenario(scenario: &Scenario) -> Result<RunRecord> {
     for _ in 0..(0.1 / run.period).ceil() as usize {
         run.period()?;
     }
-    let record = evaluate(run, rejected, failures, started.elapsed().as_secs_f64())?;
+    let resources = run
+        .port
+        .resources()
+        .context("asking the board for its resources")?;
+    let record = evaluate(
+        run,
+        rejected,
+        failures,
+        resources,
+        started.elapsed().as_secs_f64(),
+    )?;
     Ok(record)
 }
 
@@ -607,6 +677,7 @@ fn evaluate(
     mut run: Run<'_>,
     rejected: Option<String>,
     failures: Vec<String>,
+    resources: Option<crate::port::Resources>,
     wall: f64,
 ) -> Result<RunRecord> {
     let s = run.scenario;
@@ -712,6 +783,27 @@ fn evaluate(
             ),
         );
     }
+    let agreement = run.shadow.is_some().then_some(run.agreement);
+    if let Some(a) = &agreement {
+        check(
+            a.agrees(AGREEMENT_LIMIT),
+            format!(
+                "the board and the in-process firmware disagree: {}",
+                a.describe()
+            ),
+        );
+    }
+    if let Some(r) = &resources
+        && r.stack_peak >= r.stack_size
+    {
+        check(
+            false,
+            format!(
+                "the board's stack overflowed its {} bytes (painted stack all used)",
+                r.stack_size
+            ),
+        );
+    }
     for (pair, n) in &run.contact_names {
         notes.push(format!("contact {pair} in {n} steps"));
     }
@@ -785,6 +877,10 @@ fn evaluate(
         fault,
         preflight: rejected,
         metrics,
+        firmware: format!("{} ({})", run.firmware.name(), run.scalar.name()),
+        tick_cost: CostStats::of_running(&run.costs),
+        agreement,
+        resources,
     };
     Ok(RunRecord {
         summary,

@@ -5,6 +5,7 @@ pub mod faults;
 pub mod harness;
 pub mod kin;
 pub mod port;
+pub mod qemu;
 pub mod record;
 pub mod report;
 pub mod scenario;

@@ -9,6 +9,9 @@ use lynx_firmware::robot::RobotDescription;
 use lynx_firmware::scalar::{Fixed, Real};
 use lynx_firmware::servo::Calibration;
 
+use std::path::PathBuf;
+
+use crate::qemu::{Board, QemuPort};
 use crate::scenario::ScalarChoice;
 
 /// What one control period of a firmware produced.
@@ -18,6 +21,18 @@ pub struct PeriodOutput {
     pub host: Vec<u8>,
     /// Bytes on the servo port (SSC-32 commands).
     pub servo: Vec<u8>,
+    /// What the period cost the firmware, as the board measured it (instructions), if it
+    /// measures.
+    pub cost: Option<u32>,
+}
+
+/// Memory a board's firmware used, as the board measured it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct Resources {
+    /// Most stack bytes in use at any time since boot (painted stack).
+    pub stack_peak: u32,
+    /// Bytes reserved for the stack.
+    pub stack_size: u32,
 }
 
 /// A firmware the harness can drive: one call per control period.
@@ -26,6 +41,51 @@ pub trait FirmwarePort {
     fn period(&mut self, to_firmware: &[u8]) -> Result<PeriodOutput>;
     /// What runs behind the port (for reports).
     fn describe(&self) -> String;
+    /// The memory used so far, when the firmware runs on a board that measures it.
+    fn resources(&mut self) -> Result<Option<Resources>> {
+        Ok(None)
+    }
+}
+
+/// Which firmware a run drives.
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
+pub enum FirmwareChoice {
+    /// The firmware in this process, in the scenario's scalar.
+    #[default]
+    InProcess,
+    /// The firmware on an emulated board (its scalar is the board's).
+    Qemu {
+        /// The board.
+        board: Board,
+        /// Its binary.
+        elf: PathBuf,
+    },
+}
+
+impl FirmwareChoice {
+    /// The scalar a run with this firmware computes in, given the scenario's.
+    pub fn scalar(&self, scenario: ScalarChoice) -> ScalarChoice {
+        match self {
+            FirmwareChoice::InProcess => scenario,
+            FirmwareChoice::Qemu { board, .. } => board.scalar(),
+        }
+    }
+
+    /// Starts a fresh firmware (power-up state).
+    pub fn start(&self, scenario: ScalarChoice) -> Result<Box<dyn FirmwarePort>> {
+        match self {
+            FirmwareChoice::InProcess => in_process(scenario),
+            FirmwareChoice::Qemu { board, elf } => Ok(Box::new(QemuPort::start(*board, elf)?)),
+        }
+    }
+
+    /// A short name for reports: `in-process` or the board's.
+    pub fn name(&self) -> &'static str {
+        match self {
+            FirmwareChoice::InProcess => "in-process",
+            FirmwareChoice::Qemu { board, .. } => board.name(),
+        }
+    }
 }
 
 struct VecSink<'a>(&'a mut Vec<u8>);

@@ -3,7 +3,10 @@
 
 use std::collections::BTreeMap;
 
+use lynx_firmware::link::{Reply, Status};
 use serde::{Deserialize, Serialize};
+
+pub use crate::port::Resources;
 
 /// One control period of a run, as recorded at the end of the period.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -116,6 +119,107 @@ pub struct Summary {
     pub preflight: Option<String>,
     /// Scenario-specific figures (e.g. "angle_deg_joint3", "stop_joint", "stop_time").
     pub metrics: BTreeMap<String, f64>,
+    /// Which firmware ran, and its scalar (e.g. "in-process (f64)", "qemu-m4f (f32)").
+    #[serde(default)]
+    pub firmware: String,
+    /// Instructions per control tick while a motion ran, as the board measured them.
+    #[serde(default)]
+    pub tick_cost: Option<CostStats>,
+    /// How the board's answers compared with the in-process firmware's, when on a board.
+    #[serde(default)]
+    pub agreement: Option<Agreement>,
+    /// Memory the board's firmware used.
+    #[serde(default)]
+    pub resources: Option<Resources>,
+}
+
+/// Minimum, median and maximum of a cost over the ticks that ran a motion.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct CostStats {
+    /// Ticks measured.
+    pub ticks: usize,
+    /// Cheapest tick.
+    pub min: u32,
+    /// Median tick (the lower middle for an even count).
+    pub median: u32,
+    /// Dearest tick.
+    pub max: u32,
+}
+
+impl CostStats {
+    /// The statistics of the costs flagged as running a motion; `None` when there are none.
+    pub fn of_running(costs: &[(u32, bool)]) -> Option<CostStats> {
+        let mut v: Vec<u32> = costs.iter().filter(|c| c.1).map(|c| c.0).collect();
+        v.sort_unstable();
+        Some(CostStats {
+            ticks: v.len(),
+            min: *v.first()?,
+            median: v[(v.len() - 1) / 2],
+            max: *v.last()?,
+        })
+    }
+}
+
+/// A board's answers against the in-process firmware's, period by period.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct Agreement {
+    /// Periods compared.
+    pub periods: u64,
+    /// Largest difference of a commanded joint between the two Status replies (rad).
+    pub q_cmd_max: f64,
+    /// Periods whose servo bytes differed.
+    pub servo_mismatches: u64,
+    /// Periods whose replies differed in anything but the commanded joints and tick cost.
+    pub reply_mismatches: u64,
+}
+
+impl Agreement {
+    /// Compares one period: the board's replies, the in-process ones, and whether the
+    /// servo bytes were the same.
+    pub fn compare(&mut self, board: &[Reply], own: &[Reply], servo_same: bool) {
+        self.periods += 1;
+        if !servo_same {
+            self.servo_mismatches += 1;
+        }
+        let mut same = board.len() == own.len();
+        for (b, o) in board.iter().zip(own) {
+            match (b, o) {
+                (Reply::Status(b), Reply::Status(o)) => {
+                    for (x, y) in b.q_cmd.iter().zip(&o.q_cmd) {
+                        self.q_cmd_max = self.q_cmd_max.max(f64::from((x - y).abs()));
+                    }
+                    let b = Status {
+                        tick_cost: 0,
+                        q_cmd: o.q_cmd,
+                        ..*b
+                    };
+                    same &= same_status(&b, o);
+                }
+                _ => same &= b == o,
+            }
+        }
+        if !same {
+            self.reply_mismatches += 1;
+        }
+    }
+
+    /// True when the commanded joints agree within `limit` and nothing else differed.
+    pub fn agrees(&self, limit: f64) -> bool {
+        self.q_cmd_max <= limit && self.servo_mismatches == 0 && self.reply_mismatches == 0
+    }
+
+    /// One line for reports.
+    pub fn describe(&self) -> String {
+        format!(
+            "{} periods, commanded joints within {:.1e} rad, {} servo and {} reply mismatches",
+            self.periods, self.q_cmd_max, self.servo_mismatches, self.reply_mismatches
+        )
+    }
+}
+
+/// Status equality where NaN equals NaN (a field the firmware leaves undefined).
+fn same_status(a: &Status, b: &Status) -> bool {
+    a == b || format!("{a:?}") == format!("{b:?}")
 }
 
 /// A whole run: what to plot and what to summarise.
@@ -128,4 +232,72 @@ pub struct RunRecord {
     /// Extra named curves for scenario-specific plots, e.g. the kinematic-only closed loop
     /// of the seed's Figure 4: name -> points (x, y, z) in frame 0 (m).
     pub paths: BTreeMap<String, Vec<[f64; 3]>>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use lynx_firmware::link::{Counters, State};
+
+    #[test]
+    fn cost_stats_take_only_the_running_ticks() {
+        let costs = [
+            (900, false),
+            (5000, true),
+            (4000, true),
+            (7000, true),
+            (100, false),
+        ];
+        assert_eq!(
+            CostStats::of_running(&costs),
+            Some(CostStats {
+                ticks: 3,
+                min: 4000,
+                median: 5000,
+                max: 7000
+            })
+        );
+        // Even count: the lower middle.
+        let even = [(10, true), (40, true), (20, true), (30, true)];
+        assert_eq!(CostStats::of_running(&even).map(|c| c.median), Some(20));
+        assert_eq!(CostStats::of_running(&[(5, false)]), None);
+    }
+
+    fn status(q0: f32, cost: u32) -> Reply {
+        Reply::Status(Status {
+            seq: 3,
+            state: State::Running,
+            t: 0.5,
+            approach: false,
+            q_cmd: [q0, 0.1, 0.2, 0.3, 0.4],
+            qdot_cmd: [0.0; 5],
+            gripper: 0.01,
+            slowdown: 1.0,
+            conditioning: f32::NAN,
+            last_fault: None,
+            preflight: None,
+            counters: Counters::default(),
+            tick_cost: cost,
+        })
+    }
+
+    #[test]
+    fn agreement_tracks_joint_differences_and_ignores_the_tick_cost() {
+        let mut a = Agreement::default();
+        // Same answer but for the board's measured cost (and a NaN field): agreement.
+        a.compare(&[status(0.5, 4321)], &[status(0.5, 0)], true);
+        assert!(a.agrees(1e-6), "{}", a.describe());
+        // A joint 2e-6 rad off: disagreement by the limit, not by the reply check.
+        a.compare(&[status(0.5 + 2e-6, 1)], &[status(0.5, 0)], true);
+        assert!(!a.agrees(1e-6));
+        assert!(a.q_cmd_max > 1.5e-6 && a.q_cmd_max < 2.5e-6);
+        assert_eq!(a.reply_mismatches, 0);
+        // Different servo bytes, or a missing reply, count as mismatches.
+        a.compare(&[status(0.5, 1)], &[status(0.5, 0)], false);
+        a.compare(&[], &[status(0.5, 0)], true);
+        assert_eq!(
+            (a.periods, a.servo_mismatches, a.reply_mismatches),
+            (4, 1, 1)
+        );
+    }
 }

@@ -1371,6 +1371,10 @@ mod tests {
             fault: None,
             preflight: None,
             metrics: Default::default(),
+            firmware: String::new(),
+            tick_cost: None,
+            agreement: None,
+            resources: None,
         };
         let plain = summary_table(std::slice::from_ref(&s));
         assert!(!plain.contains('\x1b'));

@@ -206,6 +206,17 @@ pub enum ScalarChoice {
     Fixed,
 }
 
+impl ScalarChoice {
+    /// The name used in scenario files and reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            ScalarChoice::F64 => "f64",
+            ScalarChoice::F32 => "f32",
+            ScalarChoice::Fixed => "fixed",
+        }
+    }
+}
+
 /// The tracker.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
 #[serde(rename_all = "snake_case")]

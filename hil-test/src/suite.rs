@@ -7,7 +7,8 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 
-use crate::harness::run_scenario;
+use crate::harness::run_scenario_with;
+use crate::port::FirmwareChoice;
 use crate::record::{Outcome, Summary};
 use crate::report::{summary_table, summary_totals, write_index, write_run};
 use crate::scenario::{Scenario, list, shipped_dir};
@@ -54,8 +55,19 @@ pub fn resolve(names: &[PathBuf]) -> Result<Vec<PathBuf>> {
         .collect()
 }
 
-/// Runs `files`, writing reports under `out`; `progress` shows a bar on the terminal.
+/// Runs `files` with the in-process firmware, writing reports under `out`; `progress` shows
+/// a bar on the terminal.
 pub fn run(files: &[PathBuf], out: &Path, progress: bool) -> Result<SuiteResult> {
+    run_with(files, out, progress, &FirmwareChoice::InProcess)
+}
+
+/// Runs `files` with `firmware`, writing reports under `out`.
+pub fn run_with(
+    files: &[PathBuf],
+    out: &Path,
+    progress: bool,
+    firmware: &FirmwareChoice,
+) -> Result<SuiteResult> {
     let started = Instant::now();
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let scenarios: Vec<Scenario> = files
@@ -73,7 +85,7 @@ pub fn run(files: &[PathBuf], out: &Path, progress: bool) -> Result<SuiteResult>
     let mut summaries = Vec::new();
     for s in &scenarios {
         bar.set_message(s.name.clone());
-        let record = match run_scenario(s) {
+        let record = match run_scenario_with(s, firmware) {
             Ok(r) => r,
             Err(e) => {
                 // A harness error is a failed scenario with its reason, not a lost suite.
@@ -92,11 +104,54 @@ pub fn run(files: &[PathBuf], out: &Path, progress: bool) -> Result<SuiteResult>
     }
     bar.finish_and_clear();
     let index = write_index(out, &summaries)?;
-    Ok(SuiteResult {
+    let result = SuiteResult {
         summaries,
         index,
         wall_time: started.elapsed().as_secs_f64(),
-    })
+    };
+    if let Some(t) = cost_table(&result) {
+        let path = out.join("firmware_cost.md");
+        std::fs::write(&path, format!("# Firmware cost on the board\n\n{t}"))
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
+    Ok(result)
+}
+
+/// The board's own figures, one row per scenario run on a board: instructions per control
+/// tick while a motion ran (min, median, max), the stack high-water mark, and the agreement
+/// with the in-process firmware.
+pub fn cost_table(result: &SuiteResult) -> Option<String> {
+    let rows: Vec<&Summary> = result
+        .summaries
+        .iter()
+        .filter(|s| s.tick_cost.is_some() || s.resources.is_some() || s.agreement.is_some())
+        .collect();
+    if rows.is_empty() {
+        return None;
+    }
+    let mut t = String::from(
+        "| scenario | firmware | ticks | instructions/tick min | median | max | stack peak / size (bytes) | agreement with in-process |\n|---|---|---|---|---|---|---|---|\n",
+    );
+    for s in rows {
+        let (n, min, med, max) = match &s.tick_cost {
+            Some(c) => (
+                c.ticks.to_string(),
+                c.min.to_string(),
+                c.median.to_string(),
+                c.max.to_string(),
+            ),
+            None => ("0".into(), "-".into(), "-".into(), "-".into()),
+        };
+        let stack = s.resources.map_or("-".to_string(), |r| {
+            format!("{} / {}", r.stack_peak, r.stack_size)
+        });
+        let agreement = s.agreement.map_or("-".to_string(), |a| a.describe());
+        t.push_str(&format!(
+            "| {} | {} | {n} | {min} | {med} | {max} | {stack} | {agreement} |\n",
+            s.name, s.firmware
+        ));
+    }
+    Some(t)
 }
 
 /// The fault table: one row per scenario that injected faults.
@@ -150,6 +205,10 @@ pub fn print_summary(result: &SuiteResult) -> String {
     let mut s = summary_table(&result.summaries);
     if let Some(t) = fault_table(result) {
         s.push_str("\nFaults (also in faults.md):\n");
+        s.push_str(&t);
+    }
+    if let Some(t) = cost_table(result) {
+        s.push_str("\nFirmware cost on the board (also in firmware_cost.md):\n");
         s.push_str(&t);
     }
     s.push('\n');

@@ -74,6 +74,10 @@ fn summary(name: &str, title: &str, passed: bool) -> Summary {
         fault: None,
         preflight: None,
         metrics: BTreeMap::from([("angle_deg_joint3".to_owned(), 12.5)]),
+        firmware: "in-process (f64)".into(),
+        tick_cost: None,
+        agreement: None,
+        resources: None,
     }
 }
 

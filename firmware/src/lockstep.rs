@@ -1,0 +1,321 @@
+//! The clock line between a board and a test bench running it in lockstep.
+//!
+//! On the bench a board has three serial ports: the host link, the servo port, and this one.
+//! The host link and the servo port carry exactly what they carry on the arm (link frames,
+//! SSC-32 commands); the clock line stands in for the wall clock. The bench says where a
+//! control period begins and how many host bytes belong to it; the board answers when the
+//! period's work is done, with how many bytes it wrote on each port and what the period
+//! cost. So nothing on the two real wires is wrapped or changed, and a slow emulator cannot
+//! shift a byte into the wrong period.
+//!
+//! Every message is one tag byte and fixed little-endian fields:
+//!
+//! | tag | direction | fields |
+//! |---|---|---|
+//! | `P` | bench -> board | host bytes that follow on the host link (u16) |
+//! | `H` | bench -> board | (asks for [`ToBench::Resources`]) |
+//! | `R` | board -> bench | scalar (u8, [`ScalarKind`] as on the link), receive capacity (u16), stack size (u32) |
+//! | `E` | board -> bench | host bytes written (u16), servo bytes written (u16), cost of the period (u32) |
+//! | `S` | board -> bench | stack high-water mark (u32), stack size (u32) |
+//! | `X` | board -> bench | length (u8), then that many bytes of a panic message; the board stops |
+
+use core::fmt;
+
+use crate::link::ScalarKind;
+
+/// What the bench sends on the clock line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ToBoard {
+    /// A period begins; `host_len` bytes follow on the host link.
+    Period {
+        /// Bytes of the host link that belong to this period.
+        host_len: u16,
+    },
+    /// Asks for the resources used so far.
+    Resources,
+}
+
+/// What the board sends on the clock line (the panic message is sent apart: its length
+/// varies).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ToBench {
+    /// Sent once after boot, before the first period.
+    Ready {
+        /// The scalar the firmware computes in.
+        scalar: ScalarKind,
+        /// Most host bytes one period may carry.
+        rx_capacity: u16,
+        /// Bytes reserved for the stack.
+        stack_size: u32,
+    },
+    /// The period's work is done.
+    PeriodEnd {
+        /// Bytes written on the host link in this period.
+        host_len: u16,
+        /// Bytes written on the servo port in this period.
+        servo_len: u16,
+        /// Instructions the firmware's poll took (0 = not measured).
+        cost: u32,
+    },
+    /// Answers [`ToBoard::Resources`].
+    Resources {
+        /// Most stack bytes ever in use since boot.
+        stack_peak: u32,
+        /// Bytes reserved for the stack.
+        stack_size: u32,
+    },
+}
+
+/// Tag of the panic message (`X`, length byte, message).
+pub const PANIC_TAG: u8 = b'X';
+
+/// Longest encoding of a [`ToBench`] or [`ToBoard`] message.
+pub const MAX_MESSAGE_LEN: usize = 9;
+
+/// A clock-line message that does not decode.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ClockError {
+    /// The first byte is no known tag.
+    UnknownTag(u8),
+    /// The message needs more bytes than were given.
+    Truncated {
+        /// Bytes the message needs.
+        needed: usize,
+        /// Bytes given.
+        got: usize,
+    },
+    /// The scalar byte of `Ready` names no scalar.
+    UnknownScalar(u8),
+}
+
+impl fmt::Display for ClockError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            ClockError::UnknownTag(t) => write!(f, "clock line: unknown tag 0x{t:02x}"),
+            ClockError::Truncated { needed, got } => {
+                write!(f, "clock line: message needs {needed} bytes, got {got}")
+            }
+            ClockError::UnknownScalar(s) => {
+                write!(
+                    f,
+                    "clock line: scalar byte {s} is none of 0 (f32), 1 (f64), 2 (fixed)"
+                )
+            }
+        }
+    }
+}
+
+fn scalar_byte(s: ScalarKind) -> u8 {
+    match s {
+        ScalarKind::F32 => 0,
+        ScalarKind::F64 => 1,
+        ScalarKind::Fixed => 2,
+    }
+}
+
+fn field<const N: usize>(bytes: &[u8], at: usize, needed: usize) -> Result<[u8; N], ClockError> {
+    bytes
+        .get(at..at + N)
+        .and_then(|s| s.try_into().ok())
+        .ok_or(ClockError::Truncated {
+            needed,
+            got: bytes.len(),
+        })
+}
+
+/// The tag of the message at the start of `bytes` and the length that tag declares.
+fn head(
+    bytes: &[u8],
+    wire_len: fn(u8) -> Result<usize, ClockError>,
+) -> Result<(u8, usize), ClockError> {
+    let tag = *bytes
+        .first()
+        .ok_or(ClockError::Truncated { needed: 1, got: 0 })?;
+    Ok((tag, wire_len(tag)?))
+}
+
+impl ToBoard {
+    /// Bytes this message takes on the wire, tag included.
+    pub fn wire_len(tag: u8) -> Result<usize, ClockError> {
+        match tag {
+            b'P' => Ok(3),
+            b'H' => Ok(1),
+            t => Err(ClockError::UnknownTag(t)),
+        }
+    }
+
+    /// Writes the message; returns the bytes used of `out`.
+    pub fn encode(&self, out: &mut [u8; MAX_MESSAGE_LEN]) -> usize {
+        match *self {
+            ToBoard::Period { host_len } => {
+                out[0] = b'P';
+                out[1..3].copy_from_slice(&host_len.to_le_bytes());
+                3
+            }
+            ToBoard::Resources => {
+                out[0] = b'H';
+                1
+            }
+        }
+    }
+
+    /// Reads one message from the start of `bytes`.
+    pub fn decode(bytes: &[u8]) -> Result<Self, ClockError> {
+        let (tag, needed) = head(bytes, Self::wire_len)?;
+        match tag {
+            b'P' => Ok(ToBoard::Period {
+                host_len: u16::from_le_bytes(field(bytes, 1, needed)?),
+            }),
+            _ => Ok(ToBoard::Resources),
+        }
+    }
+}
+
+impl ToBench {
+    /// Bytes this message takes on the wire, tag included.
+    pub fn wire_len(tag: u8) -> Result<usize, ClockError> {
+        match tag {
+            b'R' => Ok(8),
+            b'E' => Ok(9),
+            b'S' => Ok(9),
+            t => Err(ClockError::UnknownTag(t)),
+        }
+    }
+
+    /// Writes the message; returns the bytes used of `out`.
+    pub fn encode(&self, out: &mut [u8; MAX_MESSAGE_LEN]) -> usize {
+        match *self {
+            ToBench::Ready {
+                scalar,
+                rx_capacity,
+                stack_size,
+            } => {
+                out[0] = b'R';
+                out[1] = scalar_byte(scalar);
+                out[2..4].copy_from_slice(&rx_capacity.to_le_bytes());
+                out[4..8].copy_from_slice(&stack_size.to_le_bytes());
+                8
+            }
+            ToBench::PeriodEnd {
+                host_len,
+                servo_len,
+                cost,
+            } => {
+                out[0] = b'E';
+                out[1..3].copy_from_slice(&host_len.to_le_bytes());
+                out[3..5].copy_from_slice(&servo_len.to_le_bytes());
+                out[5..9].copy_from_slice(&cost.to_le_bytes());
+                9
+            }
+            ToBench::Resources {
+                stack_peak,
+                stack_size,
+            } => {
+                out[0] = b'S';
+                out[1..5].copy_from_slice(&stack_peak.to_le_bytes());
+                out[5..9].copy_from_slice(&stack_size.to_le_bytes());
+                9
+            }
+        }
+    }
+
+    /// Reads one message from the start of `bytes`.
+    pub fn decode(bytes: &[u8]) -> Result<Self, ClockError> {
+        let (tag, needed) = head(bytes, Self::wire_len)?;
+        match tag {
+            b'R' => {
+                let [s] = field::<1>(bytes, 1, needed)?;
+                let scalar = match s {
+                    0 => ScalarKind::F32,
+                    1 => ScalarKind::F64,
+                    2 => ScalarKind::Fixed,
+                    other => return Err(ClockError::UnknownScalar(other)),
+                };
+                Ok(ToBench::Ready {
+                    scalar,
+                    rx_capacity: u16::from_le_bytes(field(bytes, 2, needed)?),
+                    stack_size: u32::from_le_bytes(field(bytes, 4, needed)?),
+                })
+            }
+            b'E' => Ok(ToBench::PeriodEnd {
+                host_len: u16::from_le_bytes(field(bytes, 1, needed)?),
+                servo_len: u16::from_le_bytes(field(bytes, 3, needed)?),
+                cost: u32::from_le_bytes(field(bytes, 5, needed)?),
+            }),
+            _ => Ok(ToBench::Resources {
+                stack_peak: u32::from_le_bytes(field(bytes, 1, needed)?),
+                stack_size: u32::from_le_bytes(field(bytes, 5, needed)?),
+            }),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_message_round_trips_with_its_declared_length() {
+        let to_bench = [
+            ToBench::Ready {
+                scalar: ScalarKind::Fixed,
+                rx_capacity: 1024,
+                stack_size: 4096,
+            },
+            ToBench::PeriodEnd {
+                host_len: 0xBEEF,
+                servo_len: 7,
+                cost: 0xDEAD_BEEF,
+            },
+            ToBench::Resources {
+                stack_peak: 1234,
+                stack_size: 4096,
+            },
+        ];
+        for m in to_bench {
+            let mut buf = [0u8; MAX_MESSAGE_LEN];
+            let n = m.encode(&mut buf);
+            assert_eq!(ToBench::wire_len(buf[0]), Ok(n));
+            assert_eq!(ToBench::decode(&buf[..n]), Ok(m));
+            assert_eq!(
+                ToBench::decode(&buf[..n - 1]),
+                Err(ClockError::Truncated {
+                    needed: n,
+                    got: n - 1
+                })
+            );
+        }
+        for m in [ToBoard::Period { host_len: 513 }, ToBoard::Resources] {
+            let mut buf = [0u8; MAX_MESSAGE_LEN];
+            let n = m.encode(&mut buf);
+            assert_eq!(ToBoard::wire_len(buf[0]), Ok(n));
+            assert_eq!(ToBoard::decode(&buf[..n]), Ok(m));
+        }
+    }
+
+    #[test]
+    fn period_end_has_the_documented_layout() {
+        let mut buf = [0u8; MAX_MESSAGE_LEN];
+        let n = ToBench::PeriodEnd {
+            host_len: 0x0102,
+            servo_len: 0x0304,
+            cost: 0x0506_0708,
+        }
+        .encode(&mut buf);
+        assert_eq!(&buf[..n], b"E\x02\x01\x04\x03\x08\x07\x06\x05");
+    }
+
+    #[test]
+    fn unknown_tags_and_scalars_are_refused_by_name() {
+        assert_eq!(ToBench::decode(b"Q"), Err(ClockError::UnknownTag(b'Q')));
+        assert_eq!(ToBoard::decode(b"E"), Err(ClockError::UnknownTag(b'E')));
+        assert_eq!(
+            ToBench::decode(b"R\x07\x00\x04\x00\x10\x00\x00"),
+            Err(ClockError::UnknownScalar(7))
+        );
+        assert_eq!(
+            ToBoard::decode(&[]),
+            Err(ClockError::Truncated { needed: 1, got: 0 })
+        );
+    }
+}

@@ -1,5 +1,6 @@
 //! `lynx-hil`: the firmware and the plant in lockstep, joined only through bytes.
 
+pub mod bench;
 pub mod board;
 pub mod faults;
 pub mod harness;
@@ -8,4 +9,5 @@ pub mod port;
 pub mod record;
 pub mod report;
 pub mod scenario;
+pub mod size;
 pub mod suite;

@@ -6,7 +6,7 @@ use std::process::ExitCode;
 
 use anyhow::Result;
 use clap::{Args, Parser, Subcommand};
-use lynx_hil::{kin, scenario, suite};
+use lynx_hil::{bench, kin, scenario, size, suite};
 
 /// Lynx arm firmware, tested in the loop against a physics plant.
 ///
@@ -31,6 +31,10 @@ enum Command {
     List,
     /// Inspect the firmware's kinematics: fk, jacobian, ik, ivk (tables or JSON lines).
     Kin(kin::KinArgs),
+    /// Real-time factor of the whole loop per scenario, beside the plant's own rate.
+    Bench(bench::BenchArgs),
+    /// Section sizes of firmware ELF images against flash/RAM budgets and a size snapshot.
+    Size(size::SizeArgs),
 }
 
 #[derive(Args, Default)]
@@ -87,6 +91,12 @@ fn main() -> ExitCode {
         Some(Command::Run(args)) => run(args),
         Some(Command::List) => list(),
         Some(Command::Kin(args)) => kin::run(args),
+        Some(Command::Bench(args)) => {
+            bench::run(args).and_then(|(text, code)| out(&text).map(|()| code))
+        }
+        Some(Command::Size(args)) => {
+            size::run(args).and_then(|(text, code)| out(&text).map(|()| code))
+        }
     };
     match result {
         Ok(code) => code,

@@ -35,9 +35,10 @@
 //! lands on the benchmark q within 1e-9.
 //!
 //! After criterion's groups a ratio table is printed to stdout, measured in the same run by
-//! its own timer (best of 30 batches of 10 000 calls: the minimum batch mean is robust on a
-//! noisy shared machine), with a line saying whether the two targets are met (f32 Jacobian +
-//! DLS under 150 ns; k at least 10x slower). Timings are reported, never asserted.
+//! its own timer (best of 30 batches of 10 000 calls, the entries of a row taking turns: the
+//! minimum batch mean is robust on a noisy shared machine), with a line saying whether the
+//! two targets are met (f32 Jacobian + DLS under 150 ns; k at least 10x slower). Timings are
+//! reported, never asserted.
 //!
 //! `cargo bench -p lynx-firmware --bench kinematics` (about two minutes); add `-- --quick`
 //! for short criterion runs or a filter such as `-- versus_k` (the table is printed either
@@ -441,21 +442,32 @@ fn versus_k(c: &mut Criterion) {
 const BATCHES: usize = 30;
 const CALLS: usize = 10_000;
 
-/// Best-of-`BATCHES` mean time per call (ns) over batches of `CALLS` calls, after one
-/// batch of warm-up.
-fn best_mean_ns<O>(mut f: impl FnMut() -> O) -> f64 {
-    for _ in 0..CALLS {
-        black_box(f());
+/// A timed batch: `CALLS` calls of `f`, returning the mean per call (ns). The batch, not
+/// the call, is the unit of dynamic dispatch, so the call loop stays monomorphic.
+fn batch<'a, O>(mut f: impl FnMut() -> O + 'a) -> Box<dyn FnMut() -> f64 + 'a> {
+    Box::new(move || {
+        let t = Instant::now();
+        for _ in 0..CALLS {
+            black_box(f());
+        }
+        t.elapsed().as_secs_f64() * 1e9 / CALLS as f64
+    })
+}
+
+/// Best-of-`BATCHES` mean time per call (ns) of each entry, after one warm-up batch each.
+/// The entries of a row take turns batch by batch, so a burst of load on the shared machine
+/// hits all of them alike rather than whichever happened to be running.
+fn best_interleaved<const N: usize>(mut batches: [Box<dyn FnMut() -> f64 + '_>; N]) -> [f64; N] {
+    for b in batches.iter_mut() {
+        b();
     }
-    (0..BATCHES)
-        .map(|_| {
-            let t = Instant::now();
-            for _ in 0..CALLS {
-                black_box(f());
-            }
-            t.elapsed().as_secs_f64() * 1e9 / CALLS as f64
-        })
-        .fold(f64::INFINITY, f64::min)
+    let mut best = [f64::INFINITY; N];
+    for _ in 0..BATCHES {
+        for (b, m) in batches.iter_mut().zip(best.iter_mut()) {
+            *m = m.min(b());
+        }
+    }
+    best
 }
 
 /// One row: ours in f32, f64, I16F16 and k's counterpart (if any), in ns per call.
@@ -465,6 +477,18 @@ struct Row {
     f64: f64,
     fixed: f64,
     k: Option<f64>,
+}
+
+impl Row {
+    fn with_k(name: &'static str, [f32, f64, fixed, k]: [f64; 4]) -> Self {
+        Row {
+            name,
+            f32,
+            f64,
+            fixed,
+            k: Some(k),
+        }
+    }
 }
 
 fn ns(x: f64) -> String {
@@ -482,33 +506,44 @@ fn ratio_table() {
         exact_f64_robot(),
         Robot::<Fixed>::lynx(),
     );
+    let [t32, t64, tfx] = best_interleaved([
+        batch(tick_call(r32, "f32")),
+        batch(tick_call(r64, "f64")),
+        batch(tick_call(rfx, "i16f16")),
+    ]);
     let rows = [
-        Row {
-            name: "Jacobian",
-            f32: best_mean_ns(jac_call(r32)),
-            f64: best_mean_ns(jac_call(r64)),
-            fixed: best_mean_ns(jac_call(rfx)),
-            k: Some(best_mean_ns(karm.jac_call())),
-        },
-        Row {
-            name: "Jacobian + solve (ours DLS, k SVD pinv)",
-            f32: best_mean_ns(jac_dls_call(r32, "f32")),
-            f64: best_mean_ns(jac_dls_call(r64, "f64")),
-            fixed: best_mean_ns(jac_dls_call(rfx, "i16f16")),
-            k: Some(best_mean_ns(karm.jac_solve_call())),
-        },
-        Row {
-            name: "IK (ours analytic, k one iteration)",
-            f32: best_mean_ns(ik_call(r32, "f32")),
-            f64: best_mean_ns(ik_call(r64, "f64")),
-            fixed: best_mean_ns(ik_call(rfx, "i16f16")),
-            k: Some(best_mean_ns(karm.ik_call())),
-        },
+        Row::with_k(
+            "Jacobian",
+            best_interleaved([
+                batch(jac_call(r32)),
+                batch(jac_call(r64)),
+                batch(jac_call(rfx)),
+                batch(karm.jac_call()),
+            ]),
+        ),
+        Row::with_k(
+            "Jacobian + solve (ours DLS, k SVD pinv)",
+            best_interleaved([
+                batch(jac_dls_call(r32, "f32")),
+                batch(jac_dls_call(r64, "f64")),
+                batch(jac_dls_call(rfx, "i16f16")),
+                batch(karm.jac_solve_call()),
+            ]),
+        ),
+        Row::with_k(
+            "IK (ours analytic, k one iteration)",
+            best_interleaved([
+                batch(ik_call(r32, "f32")),
+                batch(ik_call(r64, "f64")),
+                batch(ik_call(rfx, "i16f16")),
+                batch(karm.ik_call()),
+            ]),
+        ),
         Row {
             name: "control tick (no k counterpart)",
-            f32: best_mean_ns(tick_call(r32, "f32")),
-            f64: best_mean_ns(tick_call(r64, "f64")),
-            fixed: best_mean_ns(tick_call(rfx, "i16f16")),
+            f32: t32,
+            f64: t64,
+            fixed: tfx,
             k: None,
         },
     ];

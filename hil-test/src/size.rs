@@ -4,7 +4,9 @@
 //!
 //! Flash holds `.vector_table + .text + .rodata + .data` (`.data` is copied from flash at
 //! start-up); static RAM is `.data + .bss + .uninit`, to which a measured stack high-water
-//! mark is added when one is given.
+//! mark is added when one is given. cortex-m-rt's `.gnu.sgstubs` (TrustZone veneers, empty
+//! on these targets) also sits in flash and is counted there; any other non-empty allocated
+//! section is listed as uncounted, so that a layout change cannot hide bytes.
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -91,12 +93,15 @@ pub struct Sections {
     pub bss: u64,
     /// `.uninit` (RAM).
     pub uninit: u64,
+    /// `.gnu.sgstubs` (flash; not a table column, it is empty unless TrustZone is used).
+    pub sgstubs: u64,
 }
 
 impl Sections {
-    /// Flash used: vector table, code, read-only data and the initial values of `.data`.
+    /// Flash used: vector table, code, read-only data, the initial values of `.data` (and
+    /// `.gnu.sgstubs`).
     pub fn flash(&self) -> u64 {
-        self.vector_table + self.text + self.rodata + self.data
+        self.vector_table + self.text + self.rodata + self.data + self.sgstubs
     }
 
     /// RAM used before any stack: `.data + .bss + .uninit`.
@@ -126,6 +131,8 @@ pub struct Image {
     pub sections: Sections,
     /// Soft-double-precision helper symbols present, sorted, without repeats.
     pub soft_double: Vec<String>,
+    /// Non-empty allocated sections outside the layout above (name, bytes): not counted.
+    pub uncounted: Vec<(String, u64)>,
 }
 
 /// The generic (not ARM EABI) compiler-builtins helpers that do double-precision
@@ -227,6 +234,7 @@ pub fn read_image(path: &Path) -> Result<Image, ReadError> {
         return Err(not_elf(format!("format {:?}", file.format())));
     }
     let mut s = Sections::default();
+    let mut uncounted = Vec::new();
     for section in file.sections() {
         let slot = match section.name() {
             Ok(".vector_table") => &mut s.vector_table,
@@ -235,7 +243,15 @@ pub fn read_image(path: &Path) -> Result<Image, ReadError> {
             Ok(".data") => &mut s.data,
             Ok(".bss") => &mut s.bss,
             Ok(".uninit") => &mut s.uninit,
-            _ => continue,
+            Ok(".gnu.sgstubs") => &mut s.sgstubs,
+            name => {
+                let alloc = matches!(section.flags(),
+                    object::SectionFlags::Elf { sh_flags, .. } if sh_flags.0 & object::elf::SHF_ALLOC.0 != 0);
+                if alloc && section.size() > 0 {
+                    uncounted.push((name.unwrap_or("?").to_string(), section.size()));
+                }
+                continue;
+            }
         };
         // Summed: a relocatable object may hold several sections of one name.
         *slot += section.size();
@@ -254,6 +270,7 @@ pub fn read_image(path: &Path) -> Result<Image, ReadError> {
         path: path.to_path_buf(),
         sections: s,
         soft_double: soft,
+        uncounted,
     })
 }
 
@@ -472,6 +489,9 @@ pub fn check(
                 }
             }
         }
+        for (name, bytes) in &i.uncounted {
+            let _ = write!(r.text, "; {name} {bytes} B allocated, not counted");
+        }
         if i.soft_double.is_empty() {
             r.text.push_str("; soft double: none\n");
         } else {
@@ -679,6 +699,7 @@ mod tests {
             data: 1000,
             bss: 10_000,
             uninit: 100_000,
+            sgstubs: 0,
         };
         assert_eq!(s.flash(), 1111);
         assert_eq!(s.static_ram(), 111_000);

@@ -43,6 +43,11 @@ fn dir(test: &str) -> PathBuf {
 
 /// Writes a 32-bit ARM ELF with the six sections of `l` and the given function symbols.
 fn write_elf(path: &Path, l: Layout, symbols: &[&str]) {
+    write_elf_with(path, l, symbols, &[]);
+}
+
+/// As [`write_elf`], with extra initialised data sections (name, bytes).
+fn write_elf_with(path: &Path, l: Layout, symbols: &[&str], extra: &[(&str, u64)]) {
     let mut obj = Object::new(BinaryFormat::Elf, Architecture::Arm, Endianness::Little);
     let mut section = |name: &str, kind: SectionKind, size: u64| {
         let id = obj.add_section(
@@ -63,6 +68,9 @@ fn write_elf(path: &Path, l: Layout, symbols: &[&str]) {
     let _ = section(".data", SectionKind::Data, l.data);
     let _ = section(".bss", SectionKind::UninitializedData, l.bss);
     let _ = section(".uninit", SectionKind::UninitializedData, l.uninit);
+    for (name, size) in extra {
+        let _ = section(name, SectionKind::Data, *size);
+    }
     for (k, name) in symbols.iter().enumerate() {
         obj.add_symbol(Symbol {
             name: name.as_bytes().to_vec(),
@@ -137,6 +145,24 @@ fn prints_each_section_and_the_flash_and_ram_sums() {
         "{out}"
     );
     assert!(out.contains("soft double: none"), "{out}");
+}
+
+#[test]
+fn allocated_sections_outside_the_layout_are_listed_as_uncounted() {
+    let d = dir("uncounted");
+    let elf = d.join("board.elf");
+    write_elf_with(&elf, SMALL, &[], &[(".got", 8), (".gnu.sgstubs", 32)]);
+    let o = size(&[p(&elf)]);
+    let out = stdout(&o);
+    assert!(o.status.success(), "{out}");
+    assert!(out.contains("; .got 8 B allocated, not counted;"), "{out}");
+    // cortex-m-rt's veneers are flash: counted there, not listed.
+    assert_eq!(
+        row(&out, "board")[6],
+        1024 + 20_000 + 3_000 + 48 + 32,
+        "{out}"
+    );
+    assert!(!out.contains(".gnu.sgstubs"), "{out}");
 }
 
 #[test]

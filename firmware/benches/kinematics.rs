@@ -40,7 +40,7 @@
 //! two targets are met (f32 Jacobian + DLS under 150 ns; k at least 10x slower). Timings are
 //! reported, never asserted.
 //!
-//! `cargo bench -p lynx-firmware --bench kinematics` (about two minutes); add `-- --quick`
+//! `cargo bench -p lynx-firmware --bench kinematics` (about a minute and a half); add `-- --quick`
 //! for short criterion runs or a filter such as `-- versus_k` (the table is printed either
 //! way).
 
@@ -592,7 +592,7 @@ fn ratio_table() {
 
 criterion_group! {
     name = benches;
-    // Short windows: the whole bench runs in about two minutes on a shared 2-core machine,
+    // Short windows: the whole bench runs in about a minute and a half on a shared 2-core machine,
     // and these sub-microsecond calls settle within them.
     config = Criterion::default()
         .warm_up_time(Duration::from_millis(500))

@@ -258,7 +258,7 @@ impl<T: Real> Firmware<T> {
             robot,
             servos,
             scalar,
-            period: from_f64(f64::from(config.control_period_us) * 1e-6),
+            period: T::of_micros(config.control_period_us),
             config,
             decoder: Decoder::new(),
             state: State::Idle,
@@ -633,7 +633,7 @@ impl<T: Real> Firmware<T> {
                 if let Err(e) = c.validate() {
                     return self.nack(id, kind, NackReason::InvalidConfiguration(e), host);
                 }
-                self.period = from_f64(f64::from(c.control_period_us) * 1e-6);
+                self.period = T::of_micros(c.control_period_us);
                 self.config = c;
                 self.answer(id, kind, ack, host);
             }

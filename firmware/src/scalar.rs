@@ -40,6 +40,31 @@ pub trait Real: RealField + Copy {
     fn arccos(self) -> Self {
         self.acos()
     }
+
+    /// The scalar of a wire value. Through `f64` by default; `f32` takes it as it is, so an
+    /// f32 build never converts to double.
+    #[inline]
+    fn of_f32(x: f32) -> Self {
+        Self::from_subset(&(x as f64))
+    }
+
+    /// The wire value of the scalar (see [`Real::of_f32`]).
+    #[inline]
+    fn as_f32(self) -> f32 {
+        self.to_subset().unwrap_or(f64::NAN) as f32
+    }
+
+    /// A duration in microseconds, in seconds.
+    #[inline]
+    fn of_micros(us: u32) -> Self {
+        Self::from_subset(&(f64::from(us) * 1e-6))
+    }
+
+    /// True when the value is a usable number (not NaN, not infinite).
+    #[inline]
+    fn finite(self) -> bool {
+        self.to_subset().is_some_and(f64::is_finite)
+    }
 }
 
 impl Real for f64 {}
@@ -66,6 +91,26 @@ impl Real for f32 {
     #[inline]
     fn arccos(self) -> f32 {
         libm::acosf(self)
+    }
+
+    #[inline]
+    fn of_f32(x: f32) -> f32 {
+        x
+    }
+
+    #[inline]
+    fn as_f32(self) -> f32 {
+        self
+    }
+
+    #[inline]
+    fn of_micros(us: u32) -> f32 {
+        us as f32 / 1.0e6
+    }
+
+    #[inline]
+    fn finite(self) -> bool {
+        self.is_finite()
     }
 }
 
@@ -130,7 +175,7 @@ pub fn from_f64<T: Real>(x: f64) -> T {
 /// Converts a wire value (`f32`) into the scalar.
 #[inline]
 pub fn from_f32<T: Real>(x: f32) -> T {
-    T::from_subset(&(x as f64))
+    T::of_f32(x)
 }
 
 /// Converts the scalar to `f64` (reports, host side, tests).
@@ -142,7 +187,7 @@ pub fn to_f64<T: Real>(x: T) -> f64 {
 /// Converts the scalar to `f32` (wire).
 #[inline]
 pub fn to_f32<T: Real>(x: T) -> f32 {
-    to_f64(x) as f32
+    x.as_f32()
 }
 
 /// `2` in the scalar.
@@ -237,7 +282,7 @@ pub fn wrap_angle<T: Real>(a: T) -> T {
 /// True when the value is a usable number (not NaN, not infinite). Fixed point is always finite.
 #[inline]
 pub fn is_finite<T: Real>(x: T) -> bool {
-    to_f64(x).is_finite()
+    x.finite()
 }
 
 #[cfg(test)]

@@ -26,7 +26,7 @@ use nalgebra::Vector3;
 
 use crate::fk::{Pose, euler_rotation};
 use crate::robot::{JOINTS, Joints, Robot};
-use crate::scalar::{Real, atan2, from_f64, hypot, is_finite, sqrt, to_f64, wrap_angle};
+use crate::scalar::{Real, atan2, from_f64, hypot, is_finite, sqrt, to_f32, wrap_angle};
 
 /// Which way the elbow bends.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -52,9 +52,9 @@ pub struct LimitViolation {
     /// Joint index, 0-based (joint 1 is 0).
     pub joint: usize,
     /// The joint's value (rad).
-    pub value: f64,
+    pub value: f32,
     /// The limit it passes (rad).
-    pub limit: f64,
+    pub limit: f32,
 }
 
 impl fmt::Display for LimitViolation {
@@ -102,23 +102,23 @@ pub enum IkError {
     /// The rotation part is not orthonormal.
     NotARotation {
         /// Largest entry of |R^T R - I|.
-        deviation: f64,
+        deviation: f32,
         /// The tolerance.
-        limit: f64,
+        limit: f32,
     },
     /// The wrist centre is out of the two-link chain's reach.
     Unreachable {
         /// Distance (m) by which the wrist centre is beyond the outer (positive) or inside
         /// the inner (negative) boundary of the reachable annulus.
-        distance: f64,
+        distance: f32,
     },
     /// The approach axis is not in the plane through the base axis and the wrist centre.
     OrientationInfeasible {
         /// How far from feasible (rad): the larger of the approach axis' angle out of the
         /// best plane through the base axis and the wrist centre's distance from it over a3.
-        angle: f64,
+        angle: f32,
         /// The tolerance.
-        limit: f64,
+        limit: f32,
     },
     /// Every branch leaves some joint's limits (the branch closest to the limits is named).
     OutsideLimits(LimitViolation),
@@ -213,8 +213,8 @@ impl<T: Real> Solutions<T> {
             });
         Err(IkError::OutsideLimits(worst.unwrap_or(LimitViolation {
             joint: 0,
-            value: f64::NAN,
-            limit: f64::NAN,
+            value: f32::NAN,
+            limit: f32::NAN,
         })))
     }
 }
@@ -224,8 +224,8 @@ fn violation<T: Real>(robot: &Robot<T>, q: &Joints<T>) -> Option<LimitViolation>
         .first_limit_violation(q, T::zero())
         .map(|(joint, value, limit)| LimitViolation {
             joint,
-            value: to_f64(value),
-            limit: to_f64(limit),
+            value: to_f32(value),
+            limit: to_f32(limit),
         })
 }
 
@@ -255,8 +255,8 @@ pub fn solve<T: Real>(
     let deviation = (r.transpose() * r - nalgebra::Matrix3::identity()).amax();
     if deviation > config.rotation_tolerance {
         return Err(IkError::NotARotation {
-            deviation: to_f64(deviation),
-            limit: to_f64(config.rotation_tolerance),
+            deviation: to_f32(deviation),
+            limit: to_f32(config.rotation_tolerance),
         });
     }
     let (a2, a3) = (robot.a2, robot.a3);
@@ -267,7 +267,7 @@ pub fn solve<T: Real>(
     let o = pose.translation;
     if o.amax() > far {
         return Err(IkError::Unreachable {
-            distance: to_f64(o.amax() - outer),
+            distance: to_f32(o.amax() - outer),
         });
     }
     let a = pose.approach();
@@ -300,8 +300,8 @@ pub fn solve<T: Real>(
     let angle = if angle_a > angle_w { angle_a } else { angle_w };
     if angle > config.orientation_tolerance {
         return Err(IkError::OrientationInfeasible {
-            angle: to_f64(angle),
-            limit: to_f64(config.orientation_tolerance),
+            angle: to_f32(angle),
+            limit: to_f32(config.orientation_tolerance),
         });
     }
     let radial = w[0] * c1 + w[1] * s1;
@@ -309,12 +309,12 @@ pub fn solve<T: Real>(
     let dist = sqrt(d2);
     if dist > outer + config.reach_tolerance {
         return Err(IkError::Unreachable {
-            distance: to_f64(dist - outer),
+            distance: to_f32(dist - outer),
         });
     }
     if dist + config.reach_tolerance < inner {
         return Err(IkError::Unreachable {
-            distance: to_f64(dist - inner),
+            distance: to_f32(dist - inner),
         });
     }
     let s3 = ((a2 * a2 + a3 * a3 - d2) / (from_f64::<T>(2.0) * a2 * a3)).clamp(-T::one(), T::one());

@@ -24,7 +24,7 @@ use core::fmt;
 use nalgebra::{Matrix3, Vector3};
 
 use crate::fk::euler_rotation;
-use crate::scalar::{Real, atan2, from_f64, hypot, to_f64};
+use crate::scalar::{Real, atan2, from_f64, hypot, to_f32};
 
 /// Euler angles of the tool orientation (rad).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -44,9 +44,9 @@ pub enum OrientationError {
     /// theta and psi are not separable.
     PitchSingular {
         /// The pitch (rad).
-        phi: f64,
+        phi: f32,
         /// Smallest |cos phi| accepted.
-        limit: f64,
+        limit: f32,
     },
 }
 
@@ -81,8 +81,8 @@ pub fn euler<T: Real>(r: &Matrix3<T>) -> Result<Euler<T>, OrientationError> {
     let phi = atan2(r[(2, 2)], cp);
     if cp < pitch_tolerance() {
         return Err(OrientationError::PitchSingular {
-            phi: to_f64(phi),
-            limit: to_f64(pitch_tolerance::<T>()),
+            phi: to_f32(phi),
+            limit: to_f32(pitch_tolerance::<T>()),
         });
     }
     Ok(Euler {
@@ -114,8 +114,8 @@ pub fn euler_rates<T: Real>(
     let (sp, cp) = e.phi.sincos();
     if cp.abs() < pitch_tolerance() {
         return Err(OrientationError::PitchSingular {
-            phi: to_f64(e.phi),
-            limit: to_f64(pitch_tolerance::<T>()),
+            phi: to_f32(e.phi),
+            limit: to_f32(pitch_tolerance::<T>()),
         });
     }
     // Closed-form inverse of W (det W = c_phi).

@@ -109,8 +109,8 @@ pub fn parameters_failure(e: &TrajectoryError, t: f32) -> PreflightFailure {
             limit,
         }) => {
             f.check = Check::OrientationInfeasible;
-            f.value = phi as f32;
-            f.limit = limit as f32;
+            f.value = phi;
+            f.limit = limit;
         }
         TrajectoryError::NotOrthonormal { deviation } => {
             f.value = deviation;
@@ -132,18 +132,18 @@ fn ik_failure(e: &IkError, t: f32, point: [f32; 3]) -> PreflightFailure {
     f.point = Some(point);
     match *e {
         IkError::Unreachable { distance } => {
-            f.value = distance as f32;
+            f.value = distance;
         }
         IkError::OrientationInfeasible { angle, limit } => {
             f.check = Check::OrientationInfeasible;
-            f.value = angle as f32;
-            f.limit = limit as f32;
+            f.value = angle;
+            f.limit = limit;
         }
         IkError::OutsideLimits(v) => {
             f.check = Check::JointLimit;
             f.joint = Some(v.joint as u8);
-            f.value = v.value as f32;
-            f.limit = v.limit as f32;
+            f.value = v.value;
+            f.limit = v.limit;
         }
         IkError::NotFinite { .. } | IkError::NotARotation { .. } => {
             f.check = Check::Parameters;
@@ -192,7 +192,7 @@ pub fn keep_out_clearance<T: Real>(
             continue;
         };
         for k in 1..=4 {
-            let p = a + (b - a) * (quarter * from_f64::<T>(k as f64));
+            let p = a + (b - a) * (quarter * from_f32::<T>(k as f32));
             let mut c = from_f64::<T>(1e3);
             if let Some(z) = keep_out.floor_z {
                 c = c.min(p[2] - from_f32::<T>(z));
@@ -243,7 +243,7 @@ pub fn run<T: Real>(
     let period = config.period;
     // A bounded count: the motion's duration is validated (<= 600 s) and the period >= 5 ms.
     let steps_f = (duration / period).ceil();
-    let steps = crate::scalar::to_f64(steps_f).clamp(0.0, 1.0e6) as u32;
+    let steps = to_f32(steps_f).clamp(0.0, 1.0e6) as u32;
     let mut previous = *current;
     let mut start = *current;
     let mut peak = T::zero();
@@ -257,7 +257,7 @@ pub fn run<T: Real>(
     let step_joint_limit = motion.is_step();
     let mut prev_t = T::zero();
     for k in 0..=steps {
-        let t = (period * from_f64::<T>(k as f64)).min(duration);
+        let t = (period * from_f32::<T>(k as f32)).min(duration);
         let tf = to_f32(t);
         let sample = motion.sample(t).map_err(|e| parameters_failure(&e, tf))?;
         let point = match &sample {

@@ -83,9 +83,16 @@ impl Real for f32 {
         libm::atanf(self)
     }
 
+    /// `atan2(x, sqrt((1 - x)(1 + x)))`: libm's `asinf` takes a double square root for
+    /// |x| >= 1/2. The factored radicand keeps the digits near |x| = 1; the error is that of
+    /// `atanf` and `sqrtf`, a few units in the last place (tested below 3e-7 rad).
     #[inline]
     fn arcsin(self) -> f32 {
-        libm::asinf(self)
+        let c = libm::sqrtf((1.0 - self) * (1.0 + self));
+        if self.abs() > 1.0 {
+            return f32::NAN;
+        }
+        atan2(self, c)
     }
 
     #[inline]
@@ -314,6 +321,22 @@ mod tests {
             let ulp = (f32::from_bits(x.abs().to_bits() + 1) - x.abs()) as f64;
             assert!(sin_cos_error(x) < ulp, "{x}: {:e}", sin_cos_error(x));
         }
+    }
+
+    #[test]
+    fn f32_arcsin_and_arccos_are_within_a_few_ulp_of_f64() {
+        let mut worst = 0.0f64;
+        for i in -200_000..=200_000 {
+            let x = i as f32 / 200_000.0;
+            let xd = x as f64;
+            worst = worst
+                .max((Real::arcsin(x) as f64 - xd.asin()).abs())
+                .max((Real::arccos(x) as f64 - xd.acos()).abs());
+        }
+        assert!(worst < 3e-7, "worst {worst:e}");
+        assert_eq!(Real::arcsin(1.0f32), core::f32::consts::FRAC_PI_2);
+        assert_eq!(Real::arcsin(0.0f32), 0.0);
+        assert!(Real::arcsin(1.0001f32).is_nan());
     }
 
     #[test]

@@ -25,7 +25,7 @@ use crate::motion::{
 };
 use crate::orientation::{Euler, OrientationError, angular_velocity, rotation};
 use crate::robot::{JOINTS, Joints, Robot};
-use crate::scalar::{Real, atan2, from_f32, from_f64, hypot, is_finite, to_f64, wrap_angle};
+use crate::scalar::{Real, atan2, from_f32, from_f64, hypot, is_finite, to_f32, wrap_angle};
 
 /// Largest |coordinate| of a point in a motion (m).
 pub const MAX_COORDINATE: f32 = 10.0;
@@ -283,13 +283,11 @@ fn point<T: Real>(field: &'static str, p: &[f32; 3]) -> Result<Vector3<T>, Traje
     Ok(Vector3::new(from_f32(p[0]), from_f32(p[1]), from_f32(p[2])))
 }
 
+/// Distance of two wire points, in f32: their coordinates are bounded by
+/// [`MAX_COORDINATE`], so the squares cannot overflow.
 fn distance(a: &[f32; 3], b: &[f32; 3]) -> f32 {
-    let sq: f64 = a
-        .iter()
-        .zip(b.iter())
-        .map(|(x, y)| (f64::from(*x) - f64::from(*y)) * (f64::from(*x) - f64::from(*y)))
-        .sum();
-    libm::sqrt(sq) as f32
+    let sq: f32 = a.iter().zip(b.iter()).map(|(x, y)| (x - y) * (x - y)).sum();
+    libm::sqrtf(sq)
 }
 
 fn speed_bound(field: &'static str, dist: f32, duration: f32) -> Result<(), TrajectoryError> {
@@ -473,15 +471,14 @@ impl<T: Real> Motion<T> {
                 speed_bound("radius * omega", r * omega.abs(), 1.0)?;
                 phase_bound("omega * duration", *omega, d)?;
                 bounded("phase", *phase, MAX_ANGLE)?;
-                let (uu, vv) = (point::<f64>("u", u)?, point::<f64>("v", v)?);
+                // Checked in f32, the wire's precision: the tolerance is 1e-3.
+                let (uu, vv) = (point::<f32>("u", u)?, point::<f32>("v", v)?);
                 let dev = (uu.norm() - 1.0)
                     .abs()
                     .max((vv.norm() - 1.0).abs())
                     .max(uu.dot(&vv).abs());
                 if dev > 1e-3 {
-                    return Err(TrajectoryError::NotOrthonormal {
-                        deviation: dev as f32,
-                    });
+                    return Err(TrajectoryError::NotOrthonormal { deviation: dev });
                 }
                 Ok(Motion {
                     kind: Kind::Circle {
@@ -567,7 +564,7 @@ impl<T: Real> Motion<T> {
                 if total > from_f32(MAX_DURATION) {
                     return Err(TrajectoryError::OutOfRange {
                         field: "total duration",
-                        value: to_f64(total) as f32,
+                        value: to_f32(total),
                         limit: MAX_DURATION,
                     });
                 }
@@ -619,7 +616,7 @@ impl<T: Real> Motion<T> {
                 if total > from_f32(MAX_DURATION) {
                     return Err(TrajectoryError::OutOfRange {
                         field: "total duration",
-                        value: to_f64(total) as f32,
+                        value: to_f32(total),
                         limit: MAX_DURATION,
                     });
                 }
@@ -745,8 +742,8 @@ fn cartesian<T: Real>(
     let r = hypot(x, y);
     if r < from_f64(MIN_AXIS_DISTANCE) {
         return Err(TrajectoryError::OnBaseAxis {
-            t: to_f64(t) as f32,
-            distance: to_f64(r) as f32,
+            t: to_f32(t),
+            distance: to_f32(r),
         });
     }
     let theta = atan2(y, x);
@@ -761,8 +758,8 @@ fn cartesian<T: Real>(
     if pitch.0.sincos().1.abs() < crate::orientation::pitch_tolerance() {
         return Err(TrajectoryError::Orientation(
             OrientationError::PitchSingular {
-                phi: to_f64(pitch.0),
-                limit: to_f64(crate::orientation::pitch_tolerance::<T>()),
+                phi: to_f32(pitch.0),
+                limit: to_f32(crate::orientation::pitch_tolerance::<T>()),
             },
         ));
     }

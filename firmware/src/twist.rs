@@ -32,7 +32,7 @@ use nalgebra::{Cholesky, RealField, SMatrix, SVector};
 
 use crate::jacobian::{Jacobian, Twist};
 use crate::robot::{JOINTS, Joints};
-use crate::scalar::{Real, from_f64, is_finite, sqrt, to_f64};
+use crate::scalar::{Real, from_f64, is_finite, sqrt, to_f32};
 
 /// xi = J qdot: the tool twist (v, omega) in frame 0 produced by joint rates `qdot`.
 pub fn forward<T: Real>(j: &Jacobian<T>, qdot: &Joints<T>) -> Twist<T> {
@@ -151,12 +151,12 @@ pub enum SolveError {
         /// The index (0..6).
         index: usize,
         /// Its value.
-        value: f64,
+        value: f32,
     },
     /// Undamped least squares at a singular configuration: J^T J is not invertible.
     Singular {
         /// Smallest singular value found.
-        sigma_min: f64,
+        sigma_min: f32,
     },
 }
 
@@ -198,12 +198,26 @@ impl<T: Real> Workspace<T> {
     pub fn new() -> Self {
         // A start vector with unequal components: an all-equal one is exactly orthogonal to
         // the null vector at some symmetric configurations (the elbow singularity at q = 0).
-        let v = [0.61, 0.47, 0.37, 0.29, 0.23, 0.17];
-        let n5 = libm::sqrt(v.iter().take(5).map(|x| x * x).sum::<f64>());
-        let n6 = libm::sqrt(v.iter().map(|x| x * x).sum::<f64>());
+        // (0.61, 0.47, 0.37, 0.29, 0.23, 0.17), normalised over its first five components and
+        // over all six (in f64, here as constants: no run-time double in an f32 build).
+        const JOINT: [f64; JOINTS] = [
+            0.6551569214804618,
+            0.5047930378619951,
+            0.39739026384880466,
+            0.3114680446382523,
+            0.24702638023033804,
+        ];
+        const TASK: [f64; 6] = [
+            0.644502054277794,
+            0.49658355001731663,
+            0.3909274755455472,
+            0.30640261596813156,
+            0.24300897128506987,
+            0.17961532660200819,
+        ];
         Workspace {
-            joint_space: core::array::from_fn(|i| from_f64(v[i] / n5)),
-            task_space: core::array::from_fn(|i| from_f64(v[i] / n6)),
+            joint_space: JOINT.map(from_f64),
+            task_space: TASK.map(from_f64),
         }
     }
 }
@@ -214,7 +228,7 @@ impl<T: Real> Workspace<T> {
 /// value 32768) not below sigma ~ 0.006, so fixed point keeps to the shifted matrix and
 /// L L^T. Constant per type: the branch folds away.
 fn wide_range<T: Real>() -> bool {
-    <T as RealField>::max_value().is_some_and(|m| to_f64(m) > 1e30)
+    <T as RealField>::max_value().is_some_and(|m| to_f32(m) > 1e30)
 }
 
 fn dot<T: Real, const N: usize>(a: &[T; N], b: &[T; N]) -> T {
@@ -551,7 +565,7 @@ fn sigma_and_damping<T: Real>(config: &SolverConfig<T>, sigma2: T) -> Result<(T,
     let sigma = sqrt(sigma2);
     if matches!(config.damping, Damping::None) && sigma < config.singular_tolerance {
         return Err(SolveError::Singular {
-            sigma_min: to_f64(sigma),
+            sigma_min: to_f32(sigma),
         });
     }
     Ok((sigma, damping_for(&config.damping, sigma)))
@@ -583,7 +597,7 @@ fn conditioned_solve<T: Real, const N: usize>(
         let mut u = *rhs;
         Ldl::new(a, lambda2)
             .ok_or(SolveError::Singular {
-                sigma_min: to_f64(sigma),
+                sigma_min: to_f32(sigma),
             })?
             .solve_mut(&mut u);
         return Ok((sigma, lambda, u));
@@ -593,7 +607,7 @@ fn conditioned_solve<T: Real, const N: usize>(
     let mut u = *rhs;
     Factor::new(a, lambda * lambda)
         .ok_or(SolveError::Singular {
-            sigma_min: to_f64(sigma),
+            sigma_min: to_f32(sigma),
         })?
         .solve_mut(&mut u);
     Ok((sigma, lambda, u))
@@ -664,7 +678,7 @@ pub fn solve<T: Real>(
                 if wi < T::zero() {
                     return Err(SolveError::NegativeWeight {
                         index,
-                        value: to_f64(wi),
+                        value: to_f32(wi),
                     });
                 }
             }
@@ -779,6 +793,20 @@ pub fn pseudoinverse<T: Real>(j: &Jacobian<T>) -> Option<SMatrix<T, JOINTS, 6>> 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn workspace_start_vectors_are_unit_and_proportional_to_their_seed() {
+        let w = Workspace::<f64>::new();
+        let v = [0.61, 0.47, 0.37, 0.29, 0.23, 0.17];
+        let n5 = v.iter().take(5).map(|x| x * x).sum::<f64>().sqrt();
+        let n6 = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+        for (i, (x, y)) in w.joint_space.iter().zip(&v).enumerate() {
+            assert!((x - y / n5).abs() < 1e-16, "{i}");
+        }
+        for (i, (x, y)) in w.task_space.iter().zip(&v).enumerate() {
+            assert!((x - y / n6).abs() < 1e-16, "{i}");
+        }
+    }
     use crate::jacobian::jacobian;
     use crate::robot::Robot;
 

@@ -689,8 +689,8 @@ pub fn inverse_kinematics(pose: &[[f64; 4]; 4]) -> Result<IkOut, LineError> {
             within_limits: b.within_limits(),
             violation: b.violation.map(|v| ViolationOut {
                 joint: v.joint + 1,
-                value: v.value,
-                limit: v.limit,
+                value: f64::from(v.value),
+                limit: f64::from(v.limit),
                 message: v.to_string(),
             }),
         })

@@ -49,6 +49,10 @@ pub struct SizeArgs {
     /// Fail when an image links any soft-double-precision helper.
     #[arg(long)]
     pub no_soft_double: bool,
+    /// Report budget misses without failing (snapshot growth and soft double still fail):
+    /// for CI while an image is over a budget it is meant to reach.
+    #[arg(long)]
+    pub warn_budgets: bool,
 }
 
 /// Why an image could not be read.
@@ -369,6 +373,19 @@ pub struct SizeReport {
     pub text: String,
     /// One line per failed check.
     pub failures: Vec<String>,
+    /// Budgets missed, when they are only reported (`--warn-budgets`).
+    pub budget_misses: Vec<String>,
+}
+
+impl SizeReport {
+    /// A missed budget: a failure, or only a reported miss under `--warn-budgets`.
+    fn budget(&mut self, args: &SizeArgs, what: String) {
+        if args.warn_budgets {
+            self.budget_misses.push(what);
+        } else {
+            self.failures.push(what);
+        }
+    }
 }
 
 fn percent(part: u64, whole: u64) -> f64 {
@@ -445,7 +462,7 @@ pub fn check(
             percent(flash, args.flash_budget)
         );
         if flash > args.flash_budget {
-            r.failures.push(format!(
+            r.budget(args, format!(
                 "{}: flash {} B (vector_table + text + rodata + data) is over the budget of {} B by {} B",
                 i.name,
                 flash,
@@ -464,7 +481,7 @@ pub fn check(
                     percent(total, args.ram_budget)
                 );
                 if total > args.ram_budget {
-                    r.failures.push(format!(
+                    r.budget(args, format!(
                         "{}: RAM {} B static (data + bss + uninit) + {} B stack = {} B is over the budget of {} B by {} B",
                         i.name, ram, stack, total, args.ram_budget, total - args.ram_budget
                     ));
@@ -479,7 +496,7 @@ pub fn check(
                 );
                 // Static data alone over the budget fails whatever the stack is.
                 if ram > args.ram_budget {
-                    r.failures.push(format!(
+                    r.budget(args, format!(
                         "{}: static RAM {} B (data + bss + uninit) is over the budget of {} B by {} B before any stack",
                         i.name,
                         ram,
@@ -620,6 +637,9 @@ pub fn run(args: &SizeArgs) -> Result<(String, ExitCode)> {
         );
     }
     let mut text = report.text;
+    for m in &report.budget_misses {
+        let _ = writeln!(text, "MISS {m} (reported, not failed: --warn-budgets)");
+    }
     if report.failures.is_empty() {
         text.push_str("\nsize: every check passed\n");
     } else {

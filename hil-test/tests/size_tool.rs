@@ -187,6 +187,25 @@ fn flash_over_the_budget_fails_naming_the_image_and_the_excess() {
     );
     // A larger budget lets the same image pass.
     assert!(size(&[p(&elf), "--flash-budget", "65536"]).status.success());
+    // Reported only: the miss is printed, the exit is clean, soft double still fails.
+    let o = size(&[p(&elf), "--warn-budgets"]);
+    let out = stdout(&o);
+    assert!(o.status.success(), "{out}");
+    assert!(out.contains("MISS big: flash 52072 B"), "{out}");
+    let soft = d.join("soft.elf");
+    write_elf(
+        &soft,
+        Layout {
+            text: 48_000,
+            ..SMALL
+        },
+        &["__aeabi_dmul"],
+    );
+    assert!(
+        !size(&[p(&soft), "--warn-budgets", "--no-soft-double"])
+            .status
+            .success()
+    );
 }
 
 #[test]

@@ -32,9 +32,9 @@ use crate::control::{
 };
 use crate::link::{
     Configuration, Counters, Decoder, Envelope, FIRMWARE_VERSION, Fault, Field, InvalidField,
-    LoadOptions, MAX_FRAME_LEN, NackReason, NotExecutedReason, PROTOCOL_VERSION, PreflightFailure,
-    QueryKind, Reply, Request, RequestKind, Rule, ScalarKind, State, Status,
-    Tracker as WireTracker, encode,
+    LoadOptions, MAX_FRAME_LEN, MAX_REPLY_FRAME_LEN, NackReason, NotExecutedReason,
+    PROTOCOL_VERSION, PreflightFailure, QueryKind, Reply, Request, RequestKind, Rule, ScalarKind,
+    State, Status, Tracker as WireTracker, encode,
 };
 use crate::preflight::{Plan, PreflightConfig, run as preflight};
 use crate::robot::{JOINTS, Joints, Robot, RobotDescription, RobotError};
@@ -317,19 +317,18 @@ impl<T: Real> Firmware<T> {
     /// One control period: handles every frame in `rx` (a Tick runs the control step),
     /// then the watchdog.
     pub fn poll(&mut self, rx: &[u8], host: &mut impl ByteSink, servo: &mut impl ByteSink) {
-        let mut decoder = core::mem::take(&mut self.decoder);
         let mut ticked = false;
-        decoder.push::<Envelope>(rx, |frame| {
+        let mut rest = rx;
+        while let Some(frame) = self.decoder.next_frame::<Envelope>(&mut rest) {
             // Corrupt frames are counted by the decoder and cannot be answered: they carry no
             // trustworthy id. The host resends what it does not see answered.
             if let Ok(env) = frame {
                 if matches!(env.request, Request::Tick { .. }) {
                     ticked = true;
                 }
-                self.handle(env, host, servo);
+                self.handle(&env, host, servo);
             }
-        });
-        self.decoder = decoder;
+        }
         if ticked {
             self.missed = 0;
         } else {
@@ -351,7 +350,7 @@ impl<T: Real> Firmware<T> {
     }
 
     fn send(&mut self, reply: &Reply, host: &mut impl ByteSink) {
-        let mut buf = [0u8; MAX_FRAME_LEN];
+        let mut buf = [0u8; MAX_REPLY_FRAME_LEN];
         match encode(reply, &mut buf) {
             Ok(n) => {
                 if host.write_bytes(buf.get(..n).unwrap_or(&[])).is_err() {
@@ -585,10 +584,10 @@ impl<T: Real> Firmware<T> {
         )
     }
 
-    fn handle(&mut self, env: Envelope, host: &mut impl ByteSink, servo: &mut impl ByteSink) {
-        let Envelope { id, request } = env;
+    fn handle(&mut self, env: &Envelope, host: &mut impl ByteSink, servo: &mut impl ByteSink) {
+        let Envelope { id, ref request } = *env;
         let kind = request.kind();
-        if let Request::Tick { seq, feedback, .. } = request {
+        if let Request::Tick { seq, feedback, .. } = *request {
             self.tick(seq, feedback, host, servo);
             return;
         }
@@ -605,7 +604,7 @@ impl<T: Real> Firmware<T> {
         let ack = Reply::Ack { id };
         match request {
             Request::Tick { .. } => {}
-            Request::Hello { protocol } => {
+            &Request::Hello { protocol } => {
                 if protocol != PROTOCOL_VERSION {
                     let reason = NackReason::ProtocolMismatch {
                         supported: PROTOCOL_VERSION,
@@ -634,7 +633,7 @@ impl<T: Real> Firmware<T> {
                     return self.nack(id, kind, NackReason::InvalidConfiguration(e), host);
                 }
                 self.period = T::of_micros(c.control_period_us);
-                self.config = c;
+                self.config = c.clone();
                 self.answer(id, kind, ack, host);
             }
             Request::SetCalibration(cal) => {
@@ -643,7 +642,7 @@ impl<T: Real> Firmware<T> {
                 if self.state != State::Idle || self.outputs_on {
                     return self.wrong_state(id, kind, host);
                 }
-                match Servos::new(&cal) {
+                match Servos::new(cal) {
                     Ok(s) => {
                         self.servos = s;
                         self.answer(id, kind, ack, host);
@@ -661,7 +660,7 @@ impl<T: Real> Firmware<T> {
                 if let Err(e) = options.validate(&self.robot.description) {
                     return self.nack(id, kind, NackReason::InvalidMotion(e), host);
                 }
-                let m = match Motion::new(&motion, &self.robot, &self.q_cmd) {
+                let m = match Motion::new(motion, &self.robot, &self.q_cmd) {
                     Ok(m) => m,
                     Err(e) => {
                         return self.nack(
@@ -676,7 +675,7 @@ impl<T: Real> Firmware<T> {
                     &self.robot,
                     &m,
                     &self.q_cmd,
-                    &self.preflight_config(&options),
+                    &self.preflight_config(options),
                 ) {
                     Err(f) => {
                         self.last_preflight = Some(f);
@@ -689,7 +688,7 @@ impl<T: Real> Firmware<T> {
                         self.motion_t = T::zero();
                         self.loaded = Some(Loaded {
                             motion: m,
-                            options,
+                            options: *options,
                             plan,
                             id,
                             origin: Origin::Load,

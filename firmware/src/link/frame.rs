@@ -12,7 +12,6 @@
 use core::fmt;
 
 use crc::{CRC_32_ISCSI, Crc};
-use postcard::ser_flavors::{Cobs, Slice, crc::CrcModifier};
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
@@ -58,25 +57,105 @@ impl fmt::Display for EncodeError {
 }
 
 /// Encodes `message` as one frame at the start of `buf` and returns the frame's length
-/// (delimiter included). All or nothing: on error the buffer holds no frame to send.
+/// (delimiter included). On error the buffer holds no frame to send.
+///
+/// One pass over the bytes: postcard serializes straight into `buf`, behind room for
+/// COBS's code bytes; the CRC is appended there, and COBS then encodes forward in place
+/// (its writes never overtake its reads). The bytes are those of postcard's `Cobs` and
+/// `CrcModifier` flavors, whose per-byte chain of flavors cost several times more.
 pub fn encode<M: Serialize + ?Sized>(message: &M, buf: &mut [u8]) -> Result<usize, EncodeError> {
     let capacity = buf.len();
-    let written = Cobs::try_new(Slice::new(buf))
-        .and_then(|cobs| {
-            postcard::serialize_with_flavor(message, CrcModifier::new(cobs, CRC.digest()))
-        })
-        .map(|frame| frame.len());
-    written.map_err(|e| match e {
-        postcard::Error::SerializeBufferFull => EncodeError::BufferFull {
-            capacity,
-            payload: postcard::serialize_with_flavor(
-                message,
-                postcard::ser_flavors::Size::default(),
-            )
-            .unwrap_or(0),
-        },
-        other => EncodeError::Serialize(other),
-    })
+    // Room for the code bytes of the largest frame the buffer could hold; a payload that
+    // misses by that reservation alone is placed again with its exact need.
+    let reserve = cobs_overhead(capacity);
+    let (start, payload) = match serialize_at(message, buf, reserve) {
+        Ok(n) => (reserve, n),
+        Err(postcard::Error::SerializeBufferFull) => {
+            let payload =
+                postcard::serialize_with_flavor(message, postcard::ser_flavors::Size::default())
+                    .map_err(EncodeError::Serialize)?;
+            let full = EncodeError::BufferFull { capacity, payload };
+            // At the end of the buffer, the payload leaves in front of it all the room there
+            // is: COBS fits in place exactly when the frame fits the buffer.
+            let start = capacity
+                .checked_sub(payload + CRC_LEN + 1)
+                .filter(|&s| s > 0)
+                .ok_or(full.clone())?;
+            let n = serialize_at(message, buf, start).map_err(|e| match e {
+                postcard::Error::SerializeBufferFull => full,
+                other => EncodeError::Serialize(other),
+            })?;
+            (start, n)
+        }
+        Err(other) => return Err(EncodeError::Serialize(other)),
+    };
+    let end = start + payload;
+    let crc = CRC.checksum(buf.get(start..end).unwrap_or(&[]));
+    let full = EncodeError::BufferFull { capacity, payload };
+    buf.get_mut(end..end + CRC_LEN)
+        .ok_or(full.clone())?
+        .copy_from_slice(&crc.to_le_bytes());
+    let len = cobs_encode_in_place(buf, start, payload + CRC_LEN).ok_or(full.clone())?;
+    *buf.get_mut(len).ok_or(full)? = 0;
+    Ok(len + 1)
+}
+
+/// Serializes `message` into `buf[start..]`, leaving room for the CRC and the delimiter
+/// after it; returns the payload's length.
+fn serialize_at<M: Serialize + ?Sized>(
+    message: &M,
+    buf: &mut [u8],
+    start: usize,
+) -> Result<usize, postcard::Error> {
+    let end = buf.len().saturating_sub(CRC_LEN + 1);
+    let region = buf
+        .get_mut(start..end)
+        .ok_or(postcard::Error::SerializeBufferFull)?;
+    postcard::to_slice(message, region).map(|s| s.len())
+}
+
+/// COBS code bytes for `len` bytes of data, as postcard's `Cobs` flavor writes them: one
+/// per block of up to 254 non-zero bytes, a block being open at the end.
+const fn cobs_overhead(len: usize) -> usize {
+    1 + len / 254
+}
+
+/// COBS-encodes `buf[start..start + len]` into `buf[..]` and returns the encoded length,
+/// or `None` if the data lies outside `buf` or the code bytes need more room than `start`
+/// leaves (`start >= cobs_overhead(len)` always suffices; then the write position stays
+/// at or behind the read position).
+///
+/// The same bytes as cobs's `EncoderState` driven by postcard's `Cobs` flavor: a full
+/// 254-byte block is closed with `0xFF` and a new block opened, even at the very end.
+fn cobs_encode_in_place(buf: &mut [u8], start: usize, len: usize) -> Option<usize> {
+    if start == 0 || start.checked_add(len)? > buf.len() {
+        return None;
+    }
+    let mut code_at = 0;
+    let mut code = 1u8;
+    let mut write = 1;
+    for read in start..start + len {
+        let byte = *buf.get(read)?;
+        if write > read {
+            // The code bytes so far need more room than there was in front of the data.
+            return None;
+        }
+        if byte != 0 {
+            *buf.get_mut(write)? = byte;
+            write += 1;
+            code += 1;
+            if code != 0xFF {
+                continue;
+            }
+        }
+        // A zero, or 254 non-zero bytes, closes the block and opens the next.
+        *buf.get_mut(code_at)? = code;
+        code_at = write;
+        write += 1;
+        code = 1;
+    }
+    *buf.get_mut(code_at)? = code;
+    Some(write)
 }
 
 /// Why a received frame was dropped. Each kind has its counter in [`Counters`].
@@ -225,27 +304,72 @@ impl<const N: usize> Decoder<N> {
         bytes: &[u8],
         mut on_frame: impl FnMut(Result<M, FrameError>),
     ) {
-        for &byte in bytes {
-            if byte == 0 {
-                let was_discarding = core::mem::replace(&mut self.discarding, false);
-                let len = core::mem::replace(&mut self.len, 0);
-                if was_discarding || len == 0 {
-                    continue;
+        let mut rest = bytes;
+        while let Some(result) = self.next_frame(&mut rest) {
+            on_frame(result);
+        }
+    }
+
+    /// Feeds bytes from the front of `bytes` up to the next outcome (a complete frame, or an
+    /// oversize one), advances `bytes` past them and returns that outcome; `None` once all
+    /// of `bytes` is taken without one. The same outcomes, counted the same way, as
+    /// [`Decoder::push`], for a caller that handles each one with its own borrows.
+    pub fn next_frame<M: DeserializeOwned>(
+        &mut self,
+        bytes: &mut &[u8],
+    ) -> Option<Result<M, FrameError>> {
+        loop {
+            let input = *bytes;
+            if input.is_empty() {
+                return None;
+            }
+            let (chunk, delimited) = match input.iter().position(|&b| b == 0) {
+                Some(at) => (input.get(..at).unwrap_or(&[]), true),
+                None => (input, false),
+            };
+            *bytes = input
+                .get(chunk.len() + usize::from(delimited)..)
+                .unwrap_or(&[]);
+            if self.append(chunk) {
+                if delimited {
+                    // The delimiter ends the frame being discarded.
+                    self.discarding = false;
                 }
-                let result = self.decode_frame(len);
-                self.counters.count(&result);
-                on_frame(result);
-            } else if !self.discarding {
-                if let Some(slot) = self.buf.get_mut(self.len) {
-                    *slot = byte;
-                    self.len += 1;
-                } else {
-                    self.discarding = true;
-                    self.len = 0;
-                    let result = Err(FrameError::Oversize { limit: N });
-                    self.counters.count::<M>(&result);
-                    on_frame(result);
-                }
+                let result = Err(FrameError::Oversize { limit: N });
+                self.counters.count::<M>(&result);
+                return Some(result);
+            }
+            if !delimited {
+                return None;
+            }
+            let was_discarding = core::mem::replace(&mut self.discarding, false);
+            let len = core::mem::replace(&mut self.len, 0);
+            if was_discarding || len == 0 {
+                continue;
+            }
+            let result = self.decode_frame(len);
+            self.counters.count(&result);
+            return Some(result);
+        }
+    }
+
+    /// Appends `chunk` (no delimiter in it) to the frame being received; true if that made
+    /// the frame oversize (it is then discarded up to the next delimiter).
+    fn append(&mut self, chunk: &[u8]) -> bool {
+        if self.discarding || chunk.is_empty() {
+            return false;
+        }
+        let end = self.len + chunk.len();
+        match self.buf.get_mut(self.len..end) {
+            Some(dst) => {
+                dst.copy_from_slice(chunk);
+                self.len = end;
+                false
+            }
+            None => {
+                self.discarding = true;
+                self.len = 0;
+                true
             }
         }
     }

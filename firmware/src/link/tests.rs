@@ -912,3 +912,112 @@ fn calibration_errors_map_to_wire_fields() {
         (Field::ZeroUs, Some(4), Rule::Finite)
     );
 }
+
+/// The frame as postcard's own `Cobs` and `CrcModifier` flavors build it, byte by byte: a
+/// second method for [`encode`]'s single pass.
+fn frame_by_flavors<M: serde::Serialize + ?Sized>(m: &M, capacity: usize) -> Option<Vec<u8>> {
+    use postcard::ser_flavors::{Cobs, Slice, crc::CrcModifier};
+    let mut buf = vec![0u8; capacity];
+    let frame = Cobs::try_new(Slice::new(&mut buf))
+        .and_then(|cobs| {
+            postcard::serialize_with_flavor(m, CrcModifier::new(cobs, frame::CRC.digest()))
+        })
+        .ok()?;
+    Some(frame.to_vec())
+}
+
+/// Payloads with long runs of non-zero bytes (COBS blocks of 254 and more) and zeros.
+fn payload_bytes() -> impl Strategy<Value = Vec<u8>> {
+    prop_oneof![
+        proptest::collection::vec(any::<u8>(), 0..600),
+        proptest::collection::vec(1u8..=255, 0..800),
+        (0usize..800, 0usize..800).prop_map(|(len, zero_at)| {
+            (0..len)
+                .map(|i| if i == zero_at { 0 } else { 0x5A })
+                .collect()
+        }),
+    ]
+}
+
+use proptest::prelude::*;
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(600))]
+
+    #[test]
+    fn encode_writes_the_bytes_of_postcards_cobs_and_crc_flavors(
+        payload in payload_bytes(),
+        slack in 0usize..12,
+        short in any::<bool>(),
+    ) {
+        let needed = payload_len(&payload.as_slice()) + frame::CRC_LEN + 2
+            + (payload_len(&payload.as_slice()) + frame::CRC_LEN) / 254;
+        let capacity = if short { needed.saturating_sub(slack) } else { needed + slack };
+        let mut buf = vec![0xEEu8; capacity];
+        let ours = encode(payload.as_slice(), &mut buf);
+        let theirs = frame_by_flavors(payload.as_slice(), capacity);
+        match (ours, theirs) {
+            (Ok(n), Some(frame)) => prop_assert_eq!(&buf[..n], frame.as_slice()),
+            (Err(EncodeError::BufferFull { capacity: c, payload: p }), None) => {
+                prop_assert_eq!(c, capacity);
+                prop_assert_eq!(p, payload_len(&payload.as_slice()));
+            }
+            (ours, theirs) => prop_assert!(false, "ours {:?}, flavors {:?}", ours, theirs),
+        }
+    }
+
+    #[test]
+    fn next_frame_yields_what_push_calls_back(
+        picks in proptest::collection::vec((0usize..13, any::<bool>()), 1..12),
+        cut in 1usize..40,
+    ) {
+        let all = requests();
+        let mut stream = Vec::new();
+        for (id, (pick, corrupt)) in (0u16..).zip(picks) {
+            let mut f = frame_of(&Envelope { id, request: all[pick % all.len()].clone() });
+            if corrupt {
+                f[1] ^= 0x40;
+            }
+            stream.extend(f);
+        }
+        let mut pushed = Decoder::<64>::new();
+        let mut pulled = Decoder::<64>::new();
+        let mut by_push: Vec<Result<Envelope, FrameError>> = Vec::new();
+        let mut by_pull = Vec::new();
+        for chunk in stream.chunks(cut) {
+            pushed.push(chunk, |r| by_push.push(r));
+            let mut rest = chunk;
+            while let Some(r) = pulled.next_frame::<Envelope>(&mut rest) {
+                by_pull.push(r);
+            }
+            prop_assert!(rest.is_empty());
+        }
+        prop_assert_eq!(by_pull, by_push);
+        prop_assert_eq!(pulled.counters(), pushed.counters());
+    }
+}
+
+#[test]
+fn encode_closes_a_full_cobs_block_at_the_end_as_postcard_does() {
+    // 248 bytes + a 2-byte length + 4 CRC bytes: the COBS data is 254 bytes, when none of
+    // them is zero one full block (0xFF), then the open empty block's code (0x01).
+    let mut payload = vec![0x11u8; 248];
+    for tweak in 0..=255u8 {
+        payload[0] = tweak.max(1);
+        let mut scratch = [0u8; 300];
+        let bytes = postcard::to_slice(payload.as_slice(), &mut scratch).unwrap();
+        let crc = frame::CRC.checksum(bytes);
+        if !crc.to_le_bytes().contains(&0) {
+            break;
+        }
+    }
+    let mut buf = [0u8; 300];
+    let n = encode(payload.as_slice(), &mut buf).unwrap();
+    assert_eq!(n, 254 + 2 + 1);
+    assert_eq!(buf[0], 0xFF);
+    assert_eq!(&buf[n - 2..n], &[0x01, 0x00]);
+    assert_eq!(
+        Some(buf[..n].to_vec()),
+        frame_by_flavors(payload.as_slice(), 300)
+    );
+}

@@ -33,6 +33,19 @@ pub struct Resources {
     pub stack_peak: u32,
     /// Bytes reserved for the stack.
     pub stack_size: u32,
+    /// Statics in RAM (`.data + .bss + .uninit` of the image).
+    #[serde(default)]
+    pub static_ram: u64,
+    /// Flash the image takes (`.vector_table + .text + .rodata + .data`).
+    #[serde(default)]
+    pub flash: u64,
+}
+
+impl Resources {
+    /// RAM in use at the stack's high-water mark: statics plus the deepest stack.
+    pub fn ram_peak(&self) -> u64 {
+        self.static_ram + u64::from(self.stack_peak)
+    }
 }
 
 /// A firmware the harness can drive: one call per control period.

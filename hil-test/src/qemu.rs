@@ -18,6 +18,7 @@ use lynx_firmware::lockstep::{MAX_MESSAGE_LEN, PANIC_TAG, ToBench, ToBoard};
 
 use crate::port::{FirmwarePort, PeriodOutput, Resources};
 use crate::scenario::ScalarChoice;
+use crate::size::{Sections, read_image};
 
 /// How long the harness waits for QEMU to connect, and for any answer of a running board.
 const TIMEOUT: Duration = Duration::from_secs(20);
@@ -107,6 +108,7 @@ pub struct QemuPort {
     servo: TcpStream,
     clock: TcpStream,
     rx_capacity: usize,
+    image: Sections,
 }
 
 fn listener() -> Result<TcpListener> {
@@ -166,6 +168,9 @@ impl QemuPort {
                 board.build_command()
             );
         }
+        let image = read_image(elf)
+            .with_context(|| format!("reading the board binary {}", elf.display()))?
+            .sections;
         let listeners = [listener()?, listener()?, listener()?];
         let mut cmd = Command::new(qemu);
         cmd.args([
@@ -226,6 +231,7 @@ impl QemuPort {
             servo,
             clock,
             rx_capacity: 0,
+            image,
         };
         match port.read_clock()? {
             ToBench::Ready {
@@ -344,6 +350,8 @@ impl FirmwarePort for QemuPort {
             } => Ok(Some(Resources {
                 stack_peak,
                 stack_size,
+                static_ram: self.image.static_ram(),
+                flash: self.image.flash(),
             })),
             other => bail!("the board answered a resources query with {other:?}"),
         }

@@ -130,7 +130,7 @@ pub fn cost_table(result: &SuiteResult) -> Option<String> {
         return None;
     }
     let mut t = String::from(
-        "| scenario | firmware | ticks | instructions/tick min | median | max | stack peak / size (bytes) | agreement with in-process |\n|---|---|---|---|---|---|---|---|\n",
+        "| scenario | firmware | ticks | instructions/tick min | median | max | stack peak / size (bytes) | RAM peak (statics + stack) / flash | agreement with in-process |\n|---|---|---|---|---|---|---|---|---|\n",
     );
     for s in rows {
         let (n, min, med, max) = match &s.tick_cost {
@@ -145,9 +145,16 @@ pub fn cost_table(result: &SuiteResult) -> Option<String> {
         let stack = s.resources.map_or("-".to_string(), |r| {
             format!("{} / {}", r.stack_peak, r.stack_size)
         });
+        let memory = s.resources.map_or("-".to_string(), |r| {
+            format!(
+                "{:.1} KiB / {:.1} KiB",
+                r.ram_peak() as f64 / 1024.0,
+                r.flash as f64 / 1024.0
+            )
+        });
         let agreement = s.agreement.map_or("-".to_string(), |a| a.describe());
         t.push_str(&format!(
-            "| {} | {} | {n} | {min} | {med} | {max} | {stack} | {agreement} |\n",
+            "| {} | {} | {n} | {min} | {med} | {max} | {stack} | {memory} | {agreement} |\n",
             s.name, s.firmware
         ));
     }

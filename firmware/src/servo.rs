@@ -998,22 +998,37 @@ impl fmt::Display for EncodeError {
 
 /// Where encoded bytes go: a counter (first pass) or a buffer (second pass).
 trait Sink {
-    fn put(&mut self, bytes: &[u8]);
-
-    fn num(&mut self, n: u16) {
-        // u16 has at most 5 decimal digits.
-        let mut digits = [0u8; 5];
-        let mut n = n;
-        let mut start = digits.len();
-        for d in digits.iter_mut().rev() {
-            *d = b'0' + (n % 10) as u8;
-            n /= 10;
-            start -= 1;
-            if n == 0 {
-                break;
-            }
+    /// A few literal bytes.
+    fn put(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.byte(b);
         }
-        self.put(digits.get(start..).unwrap_or(&[]));
+    }
+
+    /// One byte.
+    fn byte(&mut self, b: u8);
+
+    /// `n` in decimal, without leading zeros.
+    fn num(&mut self, n: u16);
+}
+
+/// Decimal digits of `n` (at least one).
+const fn digits(n: u16) -> usize {
+    match n {
+        0..=9 => 1,
+        10..=99 => 2,
+        100..=999 => 3,
+        1000..=9999 => 4,
+        _ => 5,
+    }
+}
+
+/// Writes `n` in decimal into all of `out`, which holds exactly [`digits`]`(n)` bytes.
+fn write_digits(out: &mut [u8], n: u16) {
+    let mut n = n;
+    for d in out.iter_mut().rev() {
+        *d = b'0' + (n % 10) as u8;
+        n /= 10;
     }
 }
 
@@ -1022,6 +1037,14 @@ struct Counter(usize);
 impl Sink for Counter {
     fn put(&mut self, bytes: &[u8]) {
         self.0 += bytes.len();
+    }
+
+    fn byte(&mut self, _: u8) {
+        self.0 += 1;
+    }
+
+    fn num(&mut self, n: u16) {
+        self.0 += digits(n);
     }
 }
 
@@ -1032,11 +1055,21 @@ struct SliceSink<'b> {
 }
 
 impl Sink for SliceSink<'_> {
-    fn put(&mut self, bytes: &[u8]) {
-        let end = self.at + bytes.len();
+    fn byte(&mut self, b: u8) {
+        match self.buf.get_mut(self.at) {
+            Some(slot) => {
+                *slot = b;
+                self.at += 1;
+            }
+            None => self.overflow = true,
+        }
+    }
+
+    fn num(&mut self, n: u16) {
+        let end = self.at + digits(n);
         match self.buf.get_mut(self.at..end) {
-            Some(dst) => {
-                dst.copy_from_slice(bytes);
+            Some(out) => {
+                write_digits(out, n);
                 self.at = end;
             }
             None => self.overflow = true,
@@ -1050,10 +1083,18 @@ struct VecSink<'v, const N: usize> {
 }
 
 impl<const N: usize> Sink for VecSink<'_, N> {
-    fn put(&mut self, bytes: &[u8]) {
-        if self.vec.extend_from_slice(bytes).is_err() {
+    fn byte(&mut self, b: u8) {
+        if self.vec.push(b).is_err() {
             self.overflow = true;
         }
+    }
+
+    fn num(&mut self, n: u16) {
+        let mut text = [0u8; 5];
+        let len = digits(n);
+        let (_, out) = text.split_at_mut(5 - len);
+        write_digits(out, n);
+        self.put(out);
     }
 }
 
@@ -1089,17 +1130,17 @@ impl Command<'_> {
         match *self {
             Command::Move { moves, time_ms } => {
                 for m in moves {
-                    s.put(b"#");
+                    s.byte(b'#');
                     s.num(u16::from(m.pulse.channel.0));
-                    s.put(b"P");
+                    s.byte(b'P');
                     s.num(m.pulse.us);
                     if let Some(spd) = m.speed {
-                        s.put(b"S");
+                        s.byte(b'S');
                         s.num(spd.us_per_s());
                     }
                 }
                 if let Some(t) = time_ms {
-                    s.put(b"T");
+                    s.byte(b'T');
                     s.num(t);
                 }
             }
@@ -1110,13 +1151,13 @@ impl Command<'_> {
             Command::Limp(Limp::Channel(ch)) => limp(s, core::iter::once(ch)),
             Command::Limp(Limp::Channels(chs)) => limp(s, chs.iter().copied()),
             Command::Limp(Limp::All) => limp(s, (0..CHANNELS).map(Channel)),
-            Command::QueryMoving => s.put(b"Q"),
+            Command::QueryMoving => s.byte(b'Q'),
             Command::QueryPulse(ch) => {
                 s.put(b"QP");
                 s.num(u16::from(ch.0));
             }
         }
-        s.put(b"\r");
+        s.byte(b'\r');
     }
 
     /// The number of bytes the command takes on the wire (its `\r` included).
@@ -1186,7 +1227,7 @@ impl Command<'_> {
 
 fn limp<S: Sink, I: Iterator<Item = Channel>>(s: &mut S, channels: I) {
     for ch in channels {
-        s.put(b"#");
+        s.byte(b'#');
         s.num(u16::from(ch.0));
         s.put(b"P0");
     }
@@ -1654,6 +1695,25 @@ mod tests {
             time_ms: Some(65535),
         });
         assert_eq!(s.as_str(), "#31P2500S65535T65535\r");
+    }
+
+    #[test]
+    fn numbers_of_every_width_are_written_in_plain_decimal() {
+        let pulse = Servos::legend().joints()[0].clamp_us(1500);
+        for t in [0u16, 1, 9, 10, 99, 100, 999, 1000, 9999, 10000, 65535] {
+            let moves = [ChannelMove { pulse, speed: None }];
+            let cmd = Command::Move {
+                moves: &moves,
+                time_ms: Some(t),
+            };
+            let expected = std::format!("#0P1500T{t}\r");
+            assert_eq!(encode(cmd).as_str(), expected);
+            assert_eq!(cmd.encoded_len().unwrap(), expected.len());
+            let mut out: heapless::Vec<u8, 32> = heapless::Vec::new();
+            out.push(b'!').unwrap();
+            assert_eq!(cmd.append_to(&mut out).unwrap(), expected.len());
+            assert_eq!(&out[1..], expected.as_bytes());
+        }
     }
 
     /// Pulse limits inside 500..=2500 and a zero pulse between them: mostly valid, with a

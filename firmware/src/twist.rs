@@ -579,6 +579,8 @@ fn sigma_and_damping<T: Real>(config: &SolverConfig<T>, sigma2: T) -> Result<(T,
 /// the undamped solve rides along with it. The shifted matrix is factored where that
 /// factor does not exist, and in fixed point (see [`wide_range`]); a second factorisation
 /// follows only when the damping is not zero.
+// Out of line: inlined for both sizes, its locals would add up in the caller's frame.
+#[inline(never)]
 fn conditioned_solve<T: Real, const N: usize>(
     a: &[[T; N]; N],
     rhs: &[T; N],

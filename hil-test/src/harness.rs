@@ -303,9 +303,10 @@ impl<'a> Run<'a> {
         let host_bytes = self.injector.to_host(&out.host);
         let replies = self.host.replies(&host_bytes);
         if let Some(cost) = out.cost {
+            // The motion's own ticks: an approach to its start is a joint interpolation.
             let running = replies
                 .iter()
-                .any(|r| matches!(r, Reply::Status(s) if s.state == State::Running));
+                .any(|r| matches!(r, Reply::Status(s) if s.state == State::Running && !s.approach));
             self.costs.push((cost, running));
         }
         self.fresh_status = false;

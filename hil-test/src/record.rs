@@ -122,7 +122,8 @@ pub struct Summary {
     /// Which firmware ran, and its scalar (e.g. "in-process (f64)", "qemu-m4f (f32)").
     #[serde(default)]
     pub firmware: String,
-    /// Instructions per control tick while a motion ran, as the board measured them.
+    /// Instructions per control tick while a motion ran (approaches to its start left out),
+    /// as the board measured them.
     #[serde(default)]
     pub tick_cost: Option<CostStats>,
     /// How the board's answers compared with the in-process firmware's, when on a board.

@@ -103,11 +103,13 @@ pub fn run<T: Real>(scalar: ScalarKind) -> ! {
     let servo = Uart::new(UART1);
     let clock = Uart::new(UART2);
 
-    let mut firmware =
-        match Firmware::<T>::new(&RobotDescription::LYNX, &Calibration::LEGEND, scalar) {
-            Ok(f) => f,
-            Err(_) => halt("the built-in robot description or calibration was refused"),
-        };
+    // Used where it was built: moving the 2 KiB state out of the Result would put a second
+    // copy on the stack.
+    let mut built = Firmware::<T>::new(&RobotDescription::LYNX, &Calibration::LEGEND, scalar);
+    let firmware = match &mut built {
+        Ok(f) => f,
+        Err(_) => halt("the built-in robot description or calibration was refused"),
+    };
     let mut rx = [0u8; RX_CAPACITY];
     let mut host_out: heapless::Vec<u8, HOST_TX_CAPACITY> = heapless::Vec::new();
     let mut servo_out: heapless::Vec<u8, SERVO_TX_CAPACITY> = heapless::Vec::new();

@@ -26,7 +26,7 @@ use core::num::NonZeroU16;
 use serde::{Deserialize, Serialize};
 
 use crate::robot::{JOINTS, Joints};
-use crate::scalar::{Real, from_f32, to_f64};
+use crate::scalar::{Real, from_f32, to_f32};
 
 /// Number of servo channels of the SSC-32 (numbered 0..=31).
 pub const CHANNELS: u8 = 32;
@@ -617,7 +617,7 @@ impl JointServo {
     /// clamped to `[min_us, max_us]` (infinities included), rounded to the nearest us.
     /// NaN is refused.
     pub fn angle_to_pulse<T: Real>(&self, angle: T) -> Result<Pulse, ConvertError> {
-        let a = to_f64(angle) as f32;
+        let a = to_f32(angle);
         if a.is_nan() {
             return Err(ConvertError::NotANumber {
                 channel: self.channel.0,
@@ -655,7 +655,7 @@ impl JointServo {
     /// The SSC-32 `S` value for a joint speed (rad/s, sign ignored): `|degrees(speed)| /
     /// deg_per_us` us/s, rounded, at least 1, saturating at 65535. NaN is refused.
     pub fn speed<T: Real>(&self, rad_per_s: T) -> Result<Speed, ConvertError> {
-        let w = to_f64(rad_per_s) as f32;
+        let w = to_f32(rad_per_s);
         Speed::from_rate(
             self.channel.0,
             "speed",
@@ -725,7 +725,7 @@ impl GripperServo {
     /// The pulse for an opening (m): `zero_us + 1000 opening / mm_per_us`, clamped and
     /// rounded like [`JointServo::angle_to_pulse`]. NaN is refused.
     pub fn opening_to_pulse<T: Real>(&self, metres: T) -> Result<Pulse, ConvertError> {
-        let m = to_f64(metres) as f32;
+        let m = to_f32(metres);
         if m.is_nan() {
             return Err(ConvertError::NotANumber {
                 channel: self.channel.0,
@@ -757,7 +757,7 @@ impl GripperServo {
 
     /// The `S` value for an opening speed (m/s, sign ignored), like [`JointServo::speed`].
     pub fn speed<T: Real>(&self, metres_per_s: T) -> Result<Speed, ConvertError> {
-        let v = to_f64(metres_per_s) as f32;
+        let v = to_f32(metres_per_s);
         Speed::from_rate(
             self.channel.0,
             "gripper speed",

@@ -16,7 +16,8 @@ use clap::Args;
 use lynx_plant::{DT, Plant};
 use serde::Serialize;
 
-use crate::harness::run_scenario;
+use crate::harness::run_scenario_with;
+use crate::port::{FirmwareArgs, FirmwareChoice};
 use crate::scenario::{Expected, Scenario};
 
 /// The whole loop must run at least this many times faster than real time (issue 6).
@@ -34,6 +35,8 @@ pub struct BenchArgs {
     /// JSON lines (one per scenario, then one for the totals) instead of the table.
     #[arg(long)]
     pub json: bool,
+    #[command(flatten)]
+    pub firmware: FirmwareArgs,
 }
 
 /// The timing of one scenario.
@@ -121,8 +124,13 @@ pub fn time_plant(scenario: &Scenario, sim_s: f64) -> Result<(f64, f64)> {
     Ok((build, steps))
 }
 
-/// Times `scenario`: the whole loop `repeat` times, then the plant alone `repeat` times.
-pub fn bench_scenario(scenario: &Scenario, repeat: u32) -> Result<BenchRow> {
+/// Times `scenario` with `firmware`: the whole loop `repeat` times, then the plant alone
+/// `repeat` times.
+pub fn bench_scenario(
+    scenario: &Scenario,
+    repeat: u32,
+    firmware: &FirmwareChoice,
+) -> Result<BenchRow> {
     if repeat == 0 {
         bail!("--repeat 0: at least one run is needed");
     }
@@ -131,7 +139,7 @@ pub fn bench_scenario(scenario: &Scenario, repeat: u32) -> Result<BenchRow> {
     let mut passed = true;
     for _ in 0..repeat {
         let started = Instant::now();
-        let record = run_scenario(scenario)?;
+        let record = run_scenario_with(scenario, firmware)?;
         wall = wall.min(started.elapsed().as_secs_f64());
         sim = record.summary.sim_time;
         passed &= record.summary.passed;
@@ -231,10 +239,14 @@ pub fn run(args: &BenchArgs) -> Result<(String, ExitCode)> {
     } else {
         crate::suite::resolve(&args.scenarios)?
     };
+    let firmware = args.firmware.choice()?;
     let mut rows = Vec::new();
     for f in &files {
         let s = Scenario::load(f)?;
-        rows.push(bench_scenario(&s, args.repeat).with_context(|| format!("timing {}", s.name))?);
+        rows.push(
+            bench_scenario(&s, args.repeat, &firmware)
+                .with_context(|| format!("timing {} ({})", s.name, firmware.name()))?,
+        );
     }
     let t = totals(&rows)?;
     let text = if args.json {
@@ -247,15 +259,21 @@ pub fn run(args: &BenchArgs) -> Result<(String, ExitCode)> {
         struct Footer<'a> {
             total: &'a BenchTotals,
             repeat: u32,
+            firmware: &'a str,
         }
         s.push_str(&serde_json::to_string(&Footer {
             total: &t,
             repeat: args.repeat,
+            firmware: firmware.name(),
         })?);
         s.push('\n');
         s
     } else {
-        table(&rows, &t, args.repeat)
+        format!(
+            "firmware: {}\n{}",
+            firmware.name(),
+            table(&rows, &t, args.repeat)
+        )
     };
     Ok((text, ExitCode::SUCCESS))
 }

@@ -6,8 +6,7 @@ use std::process::ExitCode;
 
 use anyhow::Result;
 use clap::{Args, Parser, Subcommand};
-use lynx_hil::port::FirmwareChoice;
-use lynx_hil::qemu::Board;
+use lynx_hil::port::FirmwareArgs;
 use lynx_hil::{bench, kin, scenario, size, suite};
 
 /// Lynx arm firmware, tested in the loop against a physics plant.
@@ -46,52 +45,13 @@ struct RunArgs {
     /// Folder for the report (one folder per scenario, index.html, index.md).
     #[arg(long, default_value = "report")]
     out: PathBuf,
-    /// Which firmware to drive: this process's (in the scenario's scalar), or the board
-    /// binary in QEMU (qemu-m4f: Cortex-M4F in f32; qemu-m0: Cortex-M0 in fixed point),
-    /// checked period by period against the in-process firmware in the same scalar.
-    #[arg(long, value_enum, default_value_t = FirmwareArg::InProcess)]
-    firmware: FirmwareArg,
-    /// The board binary (default: where its build command puts it).
-    #[arg(long, value_name = "ELF")]
-    elf: Option<PathBuf>,
-}
-
-#[derive(Clone, Copy, Default, clap::ValueEnum)]
-enum FirmwareArg {
-    #[default]
-    InProcess,
-    QemuM4f,
-    QemuM0,
-}
-
-impl RunArgs {
-    fn firmware(&self) -> FirmwareChoice {
-        let board = match self.firmware {
-            FirmwareArg::InProcess => return FirmwareChoice::InProcess,
-            FirmwareArg::QemuM4f => Board::M4f,
-            FirmwareArg::QemuM0 => Board::M0,
-        };
-        FirmwareChoice::Qemu {
-            board,
-            elf: self.elf.clone().unwrap_or_else(|| board.default_elf()),
-        }
-    }
+    #[command(flatten)]
+    firmware: FirmwareArgs,
 }
 
 fn run(args: &RunArgs) -> Result<ExitCode> {
     let files = suite::resolve(&args.scenarios)?;
-    let firmware = args.firmware();
-    if let FirmwareChoice::Qemu { board, elf } = &firmware {
-        // Fail once, before any scenario, with the command that builds what is missing.
-        if !elf.exists() {
-            anyhow::bail!(
-                "no firmware binary for {} at {}: build it with\n  {}",
-                board.name(),
-                elf.display(),
-                board.build_command()
-            );
-        }
-    }
+    let firmware = args.firmware.choice()?;
     let result = suite::run_with(
         &files,
         &args.out,

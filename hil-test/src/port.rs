@@ -60,6 +60,53 @@ pub trait FirmwarePort {
     }
 }
 
+/// The command-line choice of firmware (`--firmware`, `--elf`), shared by `run` and `bench`.
+#[derive(Debug, Clone, Default, clap::Args)]
+pub struct FirmwareArgs {
+    /// Which firmware to drive: this process's (in the scenario's scalar), or the board
+    /// binary in QEMU (qemu-m4f: Cortex-M4F in f32; qemu-m0: Cortex-M0 in fixed point),
+    /// checked period by period against the in-process firmware in the same scalar.
+    #[arg(long, value_enum, default_value_t = FirmwareArg::InProcess)]
+    pub firmware: FirmwareArg,
+    /// The board binary (default: where its build command puts it).
+    #[arg(long, value_name = "ELF")]
+    pub elf: Option<PathBuf>,
+}
+
+/// The values of `--firmware`.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, clap::ValueEnum)]
+pub enum FirmwareArg {
+    /// The firmware in this process.
+    #[default]
+    InProcess,
+    /// MPS2-AN386 in QEMU (Cortex-M4F, f32).
+    QemuM4f,
+    /// MPS2-AN385 in QEMU (Cortex-M0 instruction set, fixed point).
+    QemuM0,
+}
+
+impl FirmwareArgs {
+    /// The firmware these arguments name; a board's binary must exist (the error names the
+    /// command that builds it).
+    pub fn choice(&self) -> Result<FirmwareChoice> {
+        let board = match self.firmware {
+            FirmwareArg::InProcess => return Ok(FirmwareChoice::InProcess),
+            FirmwareArg::QemuM4f => Board::M4f,
+            FirmwareArg::QemuM0 => Board::M0,
+        };
+        let elf = self.elf.clone().unwrap_or_else(|| board.default_elf());
+        if !elf.exists() {
+            anyhow::bail!(
+                "no firmware binary for {} at {}: build it with\n  {}",
+                board.name(),
+                elf.display(),
+                board.build_command()
+            );
+        }
+        Ok(FirmwareChoice::Qemu { board, elf })
+    }
+}
+
 /// Which firmware a run drives.
 #[derive(Debug, Clone, PartialEq, Eq, Default)]
 pub enum FirmwareChoice {

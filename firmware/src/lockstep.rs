@@ -305,6 +305,25 @@ mod tests {
         assert_eq!(&buf[..n], b"E\x02\x01\x04\x03\x08\x07\x06\x05");
     }
 
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(2000))]
+
+        /// Any bytes decode to a message or an error, never a panic; what decodes re-encodes
+        /// to the bytes it came from.
+        #[test]
+        fn arbitrary_bytes_decode_or_fail_cleanly(bytes in proptest::collection::vec(proptest::prelude::any::<u8>(), 0..12)) {
+            let mut buf = [0u8; MAX_MESSAGE_LEN];
+            if let Ok(m) = ToBench::decode(&bytes) {
+                let n = m.encode(&mut buf);
+                proptest::prop_assert_eq!(&buf[..n], &bytes[..n]);
+            }
+            if let Ok(m) = ToBoard::decode(&bytes) {
+                let n = m.encode(&mut buf);
+                proptest::prop_assert_eq!(&buf[..n], &bytes[..n]);
+            }
+        }
+    }
+
     #[test]
     fn unknown_tags_and_scalars_are_refused_by_name() {
         assert_eq!(ToBench::decode(b"Q"), Err(ClockError::UnknownTag(b'Q')));

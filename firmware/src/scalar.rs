@@ -65,6 +65,41 @@ pub trait Real: RealField + Copy {
     fn finite(self) -> bool {
         self.to_subset().is_some_and(f64::is_finite)
     }
+
+    /// Square root, zero for negative (or NaN) input: what [`sqrt`] computes. By default
+    /// the library's, on a rescaled argument when the input is large.
+    #[inline]
+    fn root(self) -> Self {
+        // Written as a negated comparison so that a NaN also yields zero.
+        if !(self > Self::zero()) {
+            return Self::zero();
+        }
+        if self > from_f64(256.0) {
+            sqrt_large(self)
+        } else {
+            self.sqrt()
+        }
+    }
+
+    /// Four-quadrant arctangent of `self / x`: what [`atan2`] computes. By default through
+    /// [`Real::arctan`] on a ratio in [-1, 1].
+    #[inline]
+    fn arctan2(self, x: Self) -> Self {
+        atan2_by_octant(self, x)
+    }
+
+    /// `sqrt(self^2 + b^2)` without overflowing the squares: what [`hypot`] computes.
+    #[inline]
+    fn hypotenuse(self, b: Self) -> Self {
+        let aa = self.abs();
+        let ab = b.abs();
+        let (big, small) = if aa >= ab { (aa, ab) } else { (ab, aa) };
+        if big.is_zero() {
+            return Self::zero();
+        }
+        let r = small / big;
+        big * sqrt(Self::one() + r * r)
+    }
 }
 
 impl Real for f64 {}
@@ -121,7 +156,87 @@ impl Real for f32 {
     }
 }
 
-impl<Fract> Real for simba::scalar::FixedI32<Fract> where Self: RealField + Copy {}
+pub mod fixed;
+
+/// simba's 32-bit fixed-point types compute their elementary functions in 32-bit integer
+/// arithmetic ([`fixed`]) instead of simba's CORDIC, and convert to and from `f32` without
+/// `f64`. Each function's accuracy against `f64` is stated in [`fixed`].
+impl<Fract> Real for simba::scalar::FixedI32<Fract>
+where
+    Self: RealField + Copy + fixed::FracBits,
+{
+    /// Within half a unit in the last place plus 6e-8 ([`fixed::sin_cos`]).
+    #[inline]
+    fn sincos(self) -> (Self, Self) {
+        let (s, c) = fixed::sin_cos::<Self>(self.to_bits());
+        (Self::from_bits(s), Self::from_bits(c))
+    }
+
+    /// atan2(x, 1): within half a unit in the last place plus 1e-7.
+    #[inline]
+    fn arctan(self) -> Self {
+        self.arctan2(Self::from_bits(1 << <Self as fixed::FracBits>::FRAC))
+    }
+
+    /// Clamped to [-1, 1]; within half a unit in the last place plus 1.5e-7 ([`fixed::asin`]).
+    #[inline]
+    fn arcsin(self) -> Self {
+        Self::from_bits(fixed::asin::<Self>(self.to_bits()))
+    }
+
+    /// pi/2 - asin x, clamped to [-1, 1]; as [`fixed::asin`] plus the rounding of pi/2.
+    #[inline]
+    fn arccos(self) -> Self {
+        Self::frac_pi_2() - self.arcsin()
+    }
+
+    /// Nearest value, saturated; NaN gives 0 ([`fixed::of_f32`]).
+    #[inline]
+    fn of_f32(x: f32) -> Self {
+        Self::from_bits(fixed::of_f32::<Self>(x))
+    }
+
+    /// The nearest `f32`, as through `f64` ([`fixed::as_f32`]).
+    #[inline]
+    fn as_f32(self) -> f32 {
+        fixed::as_f32::<Self>(self.to_bits())
+    }
+
+    /// Fixed point has no NaN and no infinity.
+    #[inline]
+    fn finite(self) -> bool {
+        true
+    }
+
+    /// Within half a unit in the last place plus a relative 4e-8 ([`fixed::sqrt`]).
+    #[inline]
+    fn root(self) -> Self {
+        Self::from_bits(fixed::sqrt::<Self>(self.to_bits()))
+    }
+
+    /// The first-quadrant angle of [`fixed::atan2_first_quadrant`] placed in its quadrant:
+    /// within one unit in the last place plus 1e-7.
+    #[inline]
+    fn arctan2(self, x: Self) -> Self {
+        let base = Self::from_bits(fixed::atan2_first_quadrant::<Self>(
+            self.to_bits(),
+            x.to_bits(),
+        ));
+        let angle = if x.to_bits() < 0 {
+            Self::pi() - base
+        } else {
+            base
+        };
+        if self.to_bits() < 0 { -angle } else { angle }
+    }
+
+    /// Saturated at the largest value; within half a unit in the last place plus a
+    /// relative 1.2e-7 ([`fixed::hypot`]).
+    #[inline]
+    fn hypotenuse(self, b: Self) -> Self {
+        Self::from_bits(fixed::hypot(self.to_bits(), b.to_bits()))
+    }
+}
 
 /// Largest |x| for which [`sin_cos_f32`] reduces its argument exactly (Cody-Waite with a
 /// three-part pi/2 whose first part has 8 significant bits: k pi/2 stays exact for k < 2^13).
@@ -211,7 +326,13 @@ pub fn half<T: Real>() -> T {
 
 /// Four-quadrant arctangent that only ever evaluates `atan` on a ratio in [-1, 1], so it
 /// neither overflows nor loses precision in fixed point. `atan2(0, 0) = 0`.
+#[inline]
 pub fn atan2<T: Real>(y: T, x: T) -> T {
+    y.arctan2(x)
+}
+
+/// [`atan2`] by octant reduction: the default of [`Real::arctan2`].
+fn atan2_by_octant<T: Real>(y: T, x: T) -> T {
     let ay = y.abs();
     let ax = x.abs();
     if ax.is_zero() && ay.is_zero() {
@@ -233,15 +354,7 @@ pub fn atan2<T: Real>(y: T, x: T) -> T {
 /// input is large so that fixed-point implementations stay in range.
 #[inline]
 pub fn sqrt<T: Real>(x: T) -> T {
-    // Written as a negated comparison so that a NaN also yields zero.
-    if !(x > T::zero()) {
-        return T::zero();
-    }
-    if x > from_f64(256.0) {
-        sqrt_large(x)
-    } else {
-        x.sqrt()
-    }
+    x.root()
 }
 
 /// The rescaled branch of [`sqrt`], kept out of line so that the common one inlines.
@@ -259,15 +372,9 @@ fn sqrt_large<T: Real>(x: T) -> T {
 }
 
 /// `sqrt(a^2 + b^2)` without overflowing the intermediate squares in fixed point.
+#[inline]
 pub fn hypot<T: Real>(a: T, b: T) -> T {
-    let aa = a.abs();
-    let ab = b.abs();
-    let (big, small) = if aa >= ab { (aa, ab) } else { (ab, aa) };
-    if big.is_zero() {
-        return T::zero();
-    }
-    let r = small / big;
-    big * sqrt(T::one() + r * r)
+    a.hypotenuse(b)
 }
 
 /// Wraps an angle into (-pi, pi] in constant time (one floor, no loop), for any finite input.

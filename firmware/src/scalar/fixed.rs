@@ -1,0 +1,596 @@
+//! Elementary functions for simba's 32-bit fixed-point types, in integer arithmetic.
+//!
+//! simba evaluates them with the `cordic` crate: one iteration per fractional bit, each
+//! converting a table entry from `U0F64` (64-bit shifts), and `sin_cos` recomputes the
+//! CORDIC gain and divides by it on every call. On a Cortex-M0 (no FPU, 32x32->32 multiply,
+//! no divide) that is thousands of instructions a call. Here every function is a short
+//! polynomial or a few Newton steps on 32-bit integers in Q30 (30 fractional bits), with
+//! [`mulhi`] (three 16x16 products) instead of 64-bit multiplies and divisions.
+//!
+//! The kernels take and return the raw bits of a fixed-point number with `T::FRAC`
+//! fractional bits (see [`FracBits`]); the `Real` implementation in the parent module wraps
+//! them. Accuracy is stated per function as an absolute error against the exact (f64)
+//! value, and tested against `f64` below (for I16F16, one unit in the last place is
+//! 2^-16 = 1.5e-5).
+
+use core::marker::PhantomData;
+
+/// The number of fractional bits of one of simba's 32-bit fixed-point types.
+///
+/// Implemented for 15 to 28 fractional bits, where the kernels' argument reduction fits in
+/// 32 bits (see [`sin_cos`]); [`crate::scalar::Fixed`] has 16.
+pub trait FracBits {
+    /// Fractional bits: a value is `bits / 2^FRAC`.
+    const FRAC: u32;
+}
+
+macro_rules! frac_bits {
+    ($($t:ident = $f:literal),* $(,)?) => {
+        $(impl FracBits for simba::scalar::$t {
+            const FRAC: u32 = $f;
+        })*
+    };
+}
+
+frac_bits!(
+    FixedI17F15 = 15,
+    FixedI16F16 = 16,
+    FixedI15F17 = 17,
+    FixedI14F18 = 18,
+    FixedI13F19 = 19,
+    FixedI12F20 = 20,
+    FixedI11F21 = 21,
+    FixedI10F22 = 22,
+    FixedI9F23 = 23,
+    FixedI8F24 = 24,
+    FixedI7F25 = 25,
+    FixedI6F26 = 26,
+    FixedI5F27 = 27,
+    FixedI4F28 = 28,
+);
+
+/// 1.0 in Q30.
+const ONE: i32 = 1 << 30;
+
+/// `x` in Q30, rounded (for constants only: evaluated at compile time).
+const fn q30(x: f64) -> i32 {
+    let scaled = x * (ONE as f64);
+    (if scaled >= 0.0 {
+        scaled + 0.5
+    } else {
+        scaled - 0.5
+    }) as i32
+}
+
+/// `(a b) / 2^32`, rounded down, within 2 units below the exact floor: the product of the
+/// low halves and the carries of the cross products are dropped. Three 16x16->32 products
+/// (the M0 multiplies 32x32->32 only; a 64-bit product is a call to `__aeabi_lmul`). No
+/// term can overflow: |a_hi b_hi| <= 2^30 and |a_hi b_lo| < 2^31.
+#[inline(always)]
+pub(super) fn mulhi(a: i32, b: i32) -> i32 {
+    let (ah, al) = (a >> 16, a & 0xffff);
+    let (bh, bl) = (b >> 16, b & 0xffff);
+    ah * bh + ((ah * bl) >> 16) + ((al * bh) >> 16)
+}
+
+/// Product of two Q30 numbers in Q30, within 12 units (1.1e-8) below the exact product. The
+/// callers keep every product below 2 in magnitude.
+#[inline(always)]
+fn mul30(a: i32, b: i32) -> i32 {
+    mulhi(a, b) << 2
+}
+
+/// Q30 to `frac` fractional bits, rounded to nearest (`frac` <= 29).
+#[inline(always)]
+fn q30_to(v: i32, frac: u32) -> i32 {
+    let shift = 30 - frac;
+    (v + (1 << (shift - 1))) >> shift
+}
+
+/// The constants of the argument reduction of [`sin_cos`] for `T::FRAC` fractional bits.
+struct Reduction<T>(PhantomData<T>);
+
+impl<T: FracBits> Reduction<T> {
+    /// pi/2 * 2^FRAC, rounded: the high part of pi/2.
+    const PIO2_HI: i32 = {
+        let x = core::f64::consts::FRAC_PI_2 * (1u32 << T::FRAC) as f64;
+        (x + 0.5) as i32
+    };
+    /// What the high part leaves of pi/2, in Q30 of radians (at most 2^(29-FRAC)).
+    const PIO2_LO: i32 = {
+        let x = core::f64::consts::FRAC_PI_2 * (1u32 << T::FRAC) as f64;
+        // Exact in f64: both terms are within one of each other's magnitude.
+        let rest = x - Self::PIO2_HI as f64;
+        let scaled = rest * (1u32 << (30 - T::FRAC)) as f64;
+        (if scaled >= 0.0 {
+            scaled + 0.5
+        } else {
+            scaled - 0.5
+        }) as i32
+    };
+}
+
+/// 2/pi in Q31.
+const TWO_OVER_PI_Q31: i32 = 1_367_130_551;
+
+/// `(sin x, cos x)` of the bits of a fixed-point angle, in the same format.
+///
+/// x = k pi/2 + r with |r| <= pi/4 + 1e-9: k from a Q31 2/pi, r from pi/2 in two parts (the
+/// high part exact in `FRAC` bits, the rest in Q30), so r is within 2^-31 |k| of exact
+/// (below 1e-8 for |x| < 40 rad). Then libm's single-precision kernels (`__sindf`,
+/// `__cosdf`: degree 9 and 8, errors 2^-37.5 and 2^-34.1) evaluated in Q30, and the
+/// quadrant of k.
+///
+/// Accuracy: within 6e-8 of the exact values before the final rounding to `FRAC` bits, so
+/// within half a unit in the last place plus 6e-8 (tested below 1.0 ulp for I16F16 and
+/// below 6e-8 + 0.5 ulp for I8F24 over their ranges against `f64`).
+pub fn sin_cos<T: FracBits>(x: i32) -> (i32, i32) {
+    const S1: i32 = q30(-0.16666666641626524);
+    const S2: i32 = q30(0.008333329385889463);
+    const S3: i32 = q30(-0.00019839334836096632);
+    const S4: i32 = q30(0.000002718311493989822);
+    const C0: i32 = q30(-0.499999997251031);
+    const C1: i32 = q30(0.04166662332373906);
+    const C2: i32 = q30(-0.001388676377460993);
+    const C3: i32 = q30(0.00002439044879627741);
+    let f = T::FRAC;
+    // x (2/pi) / 2 in units of 2^-FRAC, then k = round(x 2/pi).
+    let t = mulhi(x, TWO_OVER_PI_Q31);
+    let k = (t + (1 << (f - 2))) >> (f - 1);
+    // k pi/2 is near x, so the wrapped difference is the true one.
+    let r_hi = x.wrapping_sub(k.wrapping_mul(Reduction::<T>::PIO2_HI));
+    // |k PIO2_LO| < 0.64 2^(60 - 2 FRAC) < 2^31 for FRAC >= 15, and |r_hi| 2^(30-FRAC) < 2.
+    let r = (r_hi << (30 - f)) - k * Reduction::<T>::PIO2_LO;
+    let z = mul30(r, r);
+    let s = r + mul30(mul30(r, z), S1 + mul30(z, S2 + mul30(z, S3 + mul30(z, S4))));
+    let c = ONE + mul30(z, C0) + mul30(mul30(z, z), C1 + mul30(z, C2 + mul30(z, C3)));
+    let (s, c) = (q30_to(s, f), q30_to(c, f));
+    match k & 3 {
+        0 => (s, c),
+        1 => (c, -s),
+        2 => (-s, -c),
+        _ => (-c, s),
+    }
+}
+
+/// atan t for t in [-1, 1] in Q30, in Q30 (so in [-pi/4, pi/4]).
+///
+/// The odd minimax polynomial of degree 17 of Abramowitz and Stegun 4.4.49 (error 2e-8 on
+/// [-1, 1]) in Q30: within 7e-8 of atan t.
+fn atan_q30(t: i32) -> i32 {
+    const A: [i32; 8] = [
+        q30(-0.3333314528),
+        q30(0.1999355085),
+        q30(-0.1420889944),
+        q30(0.1065626393),
+        q30(-0.07528964),
+        q30(0.0429096138),
+        q30(-0.0161657367),
+        q30(0.0028662257),
+    ];
+    let z = mul30(t, t);
+    // Horner from the highest coefficient down.
+    let p = A.iter().rev().fold(0, |p, &a| a + mul30(z, p));
+    t + mul30(mul30(t, z), p)
+}
+
+/// n / d in Q30 for 0 <= n <= d, d > 0 (so in [0, 1]), without a divide: d is normalised to
+/// E in [1, 2), 1/E is found by three Newton steps from the linear estimate 24/17 - 8/17 E
+/// (relative error 1/17, then 3.5e-3, 1.2e-5, 1.5e-10) and multiplied by n.
+///
+/// Within 3e-8 of n / d.
+fn div_q30(n: u32, d: u32) -> i32 {
+    const SEED_A: i32 = q30(24.0 / 17.0);
+    const SEED_B: i32 = q30(8.0 / 17.0);
+    if d == 0 {
+        return 0;
+    }
+    let (n, d) = if d >= 1 << 31 {
+        (n >> 1, d >> 1)
+    } else {
+        (n, d)
+    };
+    let s = d.leading_zeros() - 1;
+    // e in [2^30, 2^31): E in Q30. n << s <= e.
+    let e = (d << s) as i32;
+    let m = (n.min(d) << s) as i32;
+    let mut y = SEED_A - mul30(SEED_B, e);
+    for _ in 0..3 {
+        y += mul30(y, ONE - mul30(e, y));
+    }
+    mul30(m, y).clamp(0, ONE)
+}
+
+/// pi/2 in Q30.
+const PIO2_Q30: i32 = q30(core::f64::consts::FRAC_PI_2);
+
+/// atan(ay / ax) in Q30, in [0, pi/2], for magnitudes in any common scale (0 when both are
+/// zero): atan of the ratio of the smaller to the larger, reflected about pi/4 when ay > ax.
+///
+/// Within 1e-7 of the exact angle.
+fn atan2_q30(ay: u32, ax: u32) -> i32 {
+    if ay <= ax {
+        if ax == 0 {
+            return 0;
+        }
+        atan_q30(div_q30(ay, ax))
+    } else {
+        PIO2_Q30 - atan_q30(div_q30(ax, ay))
+    }
+}
+
+/// The angle in [0, pi/2] of (|x|, |y|) in `T::FRAC` fractional bits, rounded (zero when
+/// both are zero). The caller places it in its quadrant.
+///
+/// Within half a unit in the last place plus 1e-7 of the exact angle.
+pub fn atan2_first_quadrant<T: FracBits>(y: i32, x: i32) -> i32 {
+    q30_to(atan2_q30(y.unsigned_abs(), x.unsigned_abs()), T::FRAC)
+}
+
+/// sqrt(v) in Q30 for v in Q30 in [0.5, 2): y = 1/sqrt(v) from a linear estimate on [1, 2)
+/// (1.2635 - 0.286 v, relative error 2.3e-2; scaled by sqrt 2 on [0.5, 1)), three Newton
+/// steps (7.6e-4, 8.7e-7, 1.1e-12), then v y. Within 4e-8 of sqrt(v).
+fn sqrt_q30(v: i32) -> i32 {
+    let (a, b) = if v >= ONE {
+        (q30(1.2635), q30(0.286))
+    } else {
+        (
+            q30(1.2635 * core::f64::consts::SQRT_2),
+            q30(0.572 * core::f64::consts::SQRT_2),
+        )
+    };
+    let mut y = a - mul30(b, v);
+    for _ in 0..3 {
+        // y += y (1 - v y^2) / 2, with v y formed first so that no product reaches 2.
+        let t = mul30(mul30(v, y), y);
+        y += mul30(y, (ONE - t) >> 1);
+    }
+    mul30(v, y)
+}
+
+/// sqrt(u / 2^frac) in `frac` fractional bits, rounded (`frac` <= 30): u is normalised by
+/// an even power of two into v in [0.5, 2) (Q30) for [`sqrt_q30`].
+fn sqrt_frac(u: u32, frac: u32) -> u32 {
+    if u == 0 {
+        return 0;
+    }
+    // u 2^s in [2^30, 2^31), or one step lower so that 30 + frac - s is even.
+    let s0 = u.leading_zeros() as i32 - 1;
+    let s = if (30 + frac as i32 - s0) % 2 == 0 {
+        s0
+    } else {
+        s0 - 1
+    };
+    let v = if s >= 0 { u << s } else { u >> 1 } as i32;
+    // sqrt(u 2^frac) = sqrt(v) 2^((30 + frac - s) / 2), and sqrt(v) is in Q30.
+    let root = sqrt_q30(v) as u32;
+    let shift = (30 - (30 + frac as i32 - s) / 2) as u32;
+    if shift == 0 {
+        root
+    } else {
+        (root + (1 << (shift - 1))) >> shift
+    }
+}
+
+/// Square root of the bits of a fixed-point number, in the same format; zero for x <= 0.
+///
+/// Exact to half a unit in the last place plus a relative 4e-8 (for I16F16 that is within
+/// one unit over the whole range, tested against `f64`). When `FRAC` is odd and x >= 2^30
+/// units, the lowest bit of x is dropped first.
+pub fn sqrt<T: FracBits>(x: i32) -> i32 {
+    if x <= 0 {
+        return 0;
+    }
+    sqrt_frac(x as u32, T::FRAC) as i32
+}
+
+/// sqrt(a^2 + b^2) of the bits of two fixed-point numbers, in the same format, saturated at
+/// the largest value: big sqrt(1 + (small / big)^2) with the ratio and the root in Q30 and
+/// one 64-bit product at the end.
+///
+/// Within half a unit in the last place plus a relative 1.2e-7.
+pub fn hypot(a: i32, b: i32) -> i32 {
+    const SQRT_2: i32 = q30(core::f64::consts::SQRT_2);
+    let (a, b) = (a.unsigned_abs(), b.unsigned_abs());
+    let (big, small) = if a >= b { (a, b) } else { (b, a) };
+    if big == 0 {
+        return 0;
+    }
+    let r = div_q30(small, big);
+    // (1 + r^2) / 2 in [0.5, 1]: the root of twice it is sqrt 2 times its root.
+    let w_half = (ONE >> 1) + (mul30(r, r) >> 1);
+    let g = mul30(sqrt_q30(w_half), SQRT_2);
+    let h = (u64::from(big) * g as u64 + (1 << 29)) >> 30;
+    h.min(i32::MAX as u64) as i32
+}
+
+/// asin x of the bits of a fixed-point number in [-1, 1] (clamped there), in the same
+/// format: atan2(x, sqrt(1 - x) sqrt(1 + x)) in Q30. 1 - x is exact and its root is taken
+/// after normalisation, so the cosine keeps its relative precision near |x| = 1 (where a
+/// radicand formed in Q30 would lose it).
+///
+/// Within half a unit in the last place plus 1.5e-7 of the exact value.
+pub fn asin<T: FracBits>(x: i32) -> i32 {
+    const SQRT_2: i32 = q30(core::f64::consts::SQRT_2);
+    let f = T::FRAC;
+    let xq = (x.unsigned_abs().min(1 << f) << (30 - f)) as i32;
+    let root_1mx = sqrt_frac((ONE - xq) as u32, 30) as i32;
+    // sqrt(1 + x) = sqrt 2 sqrt((1 + x) / 2), the argument in [0.5, 1].
+    let root_1px = mul30(sqrt_q30((ONE >> 1) + (xq >> 1)), SQRT_2);
+    let c = mul30(root_1mx, root_1px).max(0) as u32;
+    let angle = q30_to(atan2_q30(xq as u32, c), f);
+    if x < 0 { -angle } else { angle }
+}
+
+/// The bits of the fixed-point number nearest to `x` (ties to even, as `fixed`'s `from_num`
+/// does), saturated at the largest magnitude; NaN gives 0. Decodes the `f32` bits: no soft
+/// float operation, no `f64`.
+pub fn of_f32<T: FracBits>(x: f32) -> i32 {
+    let bits = x.to_bits();
+    let negative = bits >> 31 == 1;
+    let exponent = ((bits >> 23) & 0xff) as i32;
+    let mantissa = bits & 0x007f_ffff;
+    if exponent == 0xff && mantissa != 0 {
+        return 0;
+    }
+    // Subnormals are far below the resolution of every fixed type here.
+    if exponent == 0 {
+        return 0;
+    }
+    // |x| 2^FRAC = m 2^shift.
+    let m = mantissa | 0x0080_0000;
+    let shift = exponent - 150 + T::FRAC as i32;
+    let magnitude = if shift >= 0 {
+        // m < 2^24: up to a shift of 7 the product stays below 2^31.
+        if shift > 7 {
+            i32::MAX as u32
+        } else {
+            m << shift
+        }
+    } else if shift < -25 {
+        0
+    } else {
+        let r = (-shift) as u32;
+        let q = m >> r;
+        let rest = m & ((1 << r) - 1);
+        let half = 1 << (r - 1);
+        if rest > half || (rest == half && q & 1 == 1) {
+            q + 1
+        } else {
+            q
+        }
+    };
+    let magnitude = magnitude.min(i32::MAX as u32) as i32;
+    if negative { -magnitude } else { magnitude }
+}
+
+/// `bits / 2^FRAC` as the nearest `f32` (ties to even): the integer's own conversion,
+/// then the exponent lowered by `FRAC` (exact: every nonzero value is at least 1 before).
+pub fn as_f32<T: FracBits>(bits: i32) -> f32 {
+    let f = bits as f32;
+    if bits == 0 {
+        return 0.0;
+    }
+    f32::from_bits(f.to_bits() - (T::FRAC << 23))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use simba::scalar::{FixedI8F24, FixedI16F16};
+
+    const U16: f64 = 1.0 / 65536.0;
+    const U24: f64 = 1.0 / 16_777_216.0;
+
+    fn val<T: FracBits>(bits: i32) -> f64 {
+        bits as f64 / (1u64 << T::FRAC) as f64
+    }
+
+    #[test]
+    fn frac_bits_match_the_types() {
+        assert_eq!(FixedI16F16::from_num(1).to_bits(), 1 << FixedI16F16::FRAC);
+        assert_eq!(FixedI8F24::from_num(1).to_bits(), 1 << FixedI8F24::FRAC);
+        assert_eq!(
+            simba::scalar::FixedI17F15::from_num(1).to_bits(),
+            1 << simba::scalar::FixedI17F15::FRAC
+        );
+        assert_eq!(
+            simba::scalar::FixedI4F28::from_num(1).to_bits(),
+            1 << simba::scalar::FixedI4F28::FRAC
+        );
+    }
+
+    #[test]
+    fn mulhi_is_within_two_units_below_the_exact_product() {
+        let mut seed = 7u64;
+        for _ in 0..200_000 {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1);
+            let a = (seed >> 32) as i32;
+            let b = seed as i32;
+            let exact = ((i64::from(a) * i64::from(b)) >> 32) as i32;
+            let got = mulhi(a, b);
+            assert!(
+                (0..=2).contains(&(exact - got)),
+                "{a} {b}: {got} vs {exact}"
+            );
+        }
+    }
+
+    fn sin_cos_worst<T: FracBits>(step: usize, max_bits: i32) -> f64 {
+        let mut worst = 0.0f64;
+        let mut bits = -max_bits;
+        while bits <= max_bits {
+            let (s, c) = sin_cos::<T>(bits);
+            let x = val::<T>(bits);
+            worst = worst
+                .max((val::<T>(s) - x.sin()).abs())
+                .max((val::<T>(c) - x.cos()).abs());
+            bits = bits.saturating_add(step as i32);
+            if bits == i32::MAX {
+                break;
+            }
+        }
+        worst
+    }
+
+    #[test]
+    fn i16f16_sin_cos_is_within_one_ulp_of_f64() {
+        // Every representable angle in [-8, 8], then a sparse sweep of the whole range.
+        let dense = sin_cos_worst::<FixedI16F16>(1, 8 << 16);
+        assert!(dense < 0.5 * U16 + 6e-8, "dense {dense:e}");
+        let sparse = sin_cos_worst::<FixedI16F16>(9973, i32::MAX - 9973);
+        // k pi/2 beyond 40 rad: the reduction adds up to 2^-31 |k| (1e-5 at 32767 rad).
+        assert!(sparse < 0.5 * U16 + 1.1e-5, "sparse {sparse:e}");
+        assert_eq!(sin_cos::<FixedI16F16>(0), (0, 1 << 16));
+    }
+
+    #[test]
+    fn i8f24_sin_cos_is_within_six_hundredths_of_a_micro_of_f64() {
+        let worst = sin_cos_worst::<FixedI8F24>(3701, i32::MAX - 3701);
+        assert!(worst < 0.5 * U24 + 6e-8, "{worst:e}");
+    }
+
+    #[test]
+    fn atan_q30_and_div_q30_are_within_their_stated_bounds() {
+        let mut worst_atan = 0.0f64;
+        for i in -(1 << 20)..=(1 << 20) {
+            let t = i << 10;
+            let got = atan_q30(t) as f64 / ONE as f64;
+            worst_atan = worst_atan.max((got - (t as f64 / ONE as f64).atan()).abs());
+        }
+        assert!(worst_atan < 7e-8, "atan {worst_atan:e}");
+        let mut worst_div = 0.0f64;
+        let mut seed = 11u64;
+        for _ in 0..200_000 {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1);
+            let d = ((seed >> 33) as u32).max(1) >> (seed as u32 % 31);
+            let d = d.max(1);
+            let n = ((seed >> 8) as u32 % 1_000_003) as u64 * u64::from(d) / 1_000_003;
+            let got = div_q30(n as u32, d) as f64 / ONE as f64;
+            worst_div = worst_div.max((got - n as f64 / f64::from(d)).abs());
+        }
+        assert!(worst_div < 3e-8, "div {worst_div:e}");
+        assert!((0..32).contains(&(ONE - div_q30(u32::MAX, u32::MAX))));
+        assert_eq!(div_q30(0, 5), 0);
+    }
+
+    #[test]
+    fn i16f16_atan2_first_quadrant_is_within_one_ulp_of_f64() {
+        let mut worst = 0.0f64;
+        let mut seed = 3u64;
+        for _ in 0..300_000 {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1);
+            // Magnitudes from 1 unit to the whole range, in every ratio.
+            let y = ((seed >> 33) as i32) >> (seed % 31);
+            let x = ((seed >> 1) as i32) >> ((seed >> 40) % 31);
+            let got = val::<FixedI16F16>(atan2_first_quadrant::<FixedI16F16>(y, x));
+            let want = if x == 0 && y == 0 {
+                0.0
+            } else {
+                (y.unsigned_abs() as f64).atan2(x.unsigned_abs() as f64)
+            };
+            worst = worst.max((got - want).abs());
+        }
+        assert!(worst < 0.5 * U16 + 1e-7, "{worst:e}");
+        assert_eq!(atan2_first_quadrant::<FixedI16F16>(0, 0), 0);
+        assert_eq!(
+            atan2_first_quadrant::<FixedI16F16>(i32::MIN, i32::MIN),
+            51472
+        );
+    }
+
+    #[test]
+    fn sqrt_is_within_half_an_ulp_and_a_relative_4e_8() {
+        for bits in (1..i32::MAX - 4999).step_by(4999).chain(1..100_000) {
+            for (got, frac) in [
+                (sqrt::<FixedI16F16>(bits), 16),
+                (sqrt::<FixedI8F24>(bits), 24),
+                (sqrt::<simba::scalar::FixedI17F15>(bits), 15),
+            ] {
+                let x = bits as f64 / (1u64 << frac) as f64;
+                let want = x.sqrt() * (1u64 << frac) as f64;
+                let bound = 0.5 + 4e-8 * want + 1e-9;
+                // The dropped lowest bit (odd FRAC, large x) moves the root by < 2^-17 ulp.
+                assert!(
+                    (got as f64 - want).abs() < bound,
+                    "{bits} {frac}: {got} vs {want}"
+                );
+            }
+        }
+        assert_eq!(sqrt::<FixedI16F16>(0), 0);
+        assert_eq!(sqrt::<FixedI16F16>(-5), 0);
+        assert_eq!(sqrt::<FixedI16F16>(4 << 16), 2 << 16);
+        assert_eq!(sqrt::<FixedI16F16>(1 << 16), 1 << 16);
+    }
+
+    #[test]
+    fn hypot_is_within_half_an_ulp_and_a_relative_1_2e_7() {
+        let mut seed = 5u64;
+        for _ in 0..300_000 {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1);
+            let a = ((seed >> 33) as i32) >> (seed % 31);
+            let b = ((seed >> 1) as i32) >> ((seed >> 40) % 31);
+            let want = (a as f64).hypot(b as f64);
+            let got = hypot(a, b) as f64;
+            let want = want.min(i32::MAX as f64);
+            assert!(
+                (got - want).abs() < 0.5 + 1.2e-7 * want,
+                "{a} {b}: {got} vs {want}"
+            );
+        }
+        assert_eq!(hypot(3 << 16, -4 << 16), 5 << 16);
+        assert_eq!(hypot(0, 0), 0);
+        assert_eq!(hypot(i32::MIN, i32::MIN), i32::MAX);
+    }
+
+    #[test]
+    fn asin_is_within_half_an_ulp_and_1_5e_7() {
+        let mut worst = 0.0f64;
+        for bits in -(1 << 16)..=(1 << 16) {
+            let got = val::<FixedI16F16>(asin::<FixedI16F16>(bits));
+            worst = worst.max((got - val::<FixedI16F16>(bits).asin()).abs());
+        }
+        assert!(worst < 0.5 * U16 + 1.5e-7, "{worst:e}");
+        let mut worst24 = 0.0f64;
+        for bits in ((-(1 << 24))..=(1 << 24)).step_by(13) {
+            let got = val::<FixedI8F24>(asin::<FixedI8F24>(bits));
+            worst24 = worst24.max((got - val::<FixedI8F24>(bits).asin()).abs());
+        }
+        assert!(worst24 < 0.5 * U24 + 1.5e-7, "{worst24:e}");
+        // Clamped outside [-1, 1].
+        assert_eq!(asin::<FixedI16F16>(3 << 16), asin::<FixedI16F16>(1 << 16));
+    }
+
+    #[test]
+    fn wire_conversions_agree_with_the_f64_path() {
+        let mut seed = 9u64;
+        for i in 0..400_000u32 {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1);
+            // Every exponent that matters, both signs, and exact ties.
+            let x = if i % 4 == 0 {
+                ((seed >> 40) as i32 - (1 << 23)) as f32 / 131072.0
+            } else {
+                let exponent = 100 + (seed >> 20) as u32 % 45;
+                f32::from_bits(
+                    ((seed >> 63) as u32) << 31
+                        | exponent << 23
+                        | ((seed >> 32) as u32 & 0x007f_ffff),
+                )
+            };
+            if (f64::from(x) * 65536.0).abs() < 2.0e9 {
+                let via_f64 = FixedI16F16::from_num(f64::from(x));
+                assert_eq!(of_f32::<FixedI16F16>(x), via_f64.to_bits(), "{x:e}");
+                assert_eq!(
+                    as_f32::<FixedI16F16>(via_f64.to_bits()),
+                    via_f64.0.to_num::<f64>() as f32
+                );
+            }
+        }
+        assert_eq!(of_f32::<FixedI16F16>(f32::NAN), 0);
+        assert_eq!(of_f32::<FixedI16F16>(1.0e9), i32::MAX);
+        assert_eq!(of_f32::<FixedI16F16>(-1.0e9), -i32::MAX);
+        assert_eq!(of_f32::<FixedI16F16>(f32::INFINITY), i32::MAX);
+        assert_eq!(as_f32::<FixedI16F16>(i32::MIN), -32768.0);
+        assert_eq!(as_f32::<FixedI8F24>(1), U24 as f32);
+    }
+}

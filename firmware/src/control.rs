@@ -26,10 +26,9 @@ use core::fmt;
 use nalgebra::Vector3;
 
 use crate::fk::{Pose, tool_pose};
-use crate::ik::{IkConfig, IkError};
+use crate::ik::{Branch, IkConfig, IkError, Solutions, solve as ik_solve};
 use crate::jacobian::{Twist, jacobian};
 use crate::orientation::rotation_error;
-use crate::preflight::joints_of;
 use crate::robot::{JOINTS, Joints, Robot};
 use crate::scalar::{Real, from_f64, is_finite};
 use crate::trajectory::{CartesianSample, Motion, Sample, Trajectory, TrajectoryError};
@@ -146,8 +145,9 @@ pub struct Command<T: Real> {
     pub step: bool,
 }
 
-/// A tracker's state: its clock and the joints commanded so far (the data of a model/data
-/// split; the robot and the motion are passed in).
+/// A tracker's state: its clock, the joints commanded so far and the IK of its last target
+/// (the data of a model/data split; the robot and the motion are passed in, the same ones
+/// for the tracker's life).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Tracker<T: Real> {
     kind: TrackerKind<T>,
@@ -156,6 +156,31 @@ pub struct Tracker<T: Real> {
     elapsed: T,
     q: Joints<T>,
     ws: Workspace<T>,
+    /// The IK branches of the last Cartesian target: the next period starts at that pose,
+    /// and the feed-forward tracker needs its joints again (nearest to a new reference).
+    ik_cache: Option<IkCache<T>>,
+}
+
+/// A pose, the IK tolerances it was solved with and its solution branches (in an array,
+/// which keeps the tracker `Copy`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct IkCache<T: Real> {
+    pose: Pose<T>,
+    config: IkConfig<T>,
+    branches: [Option<Branch<T>>; 4],
+}
+
+/// The same number, down to the sign of zero (NaN is never the same).
+fn same<T: Real>(a: T, b: T) -> bool {
+    a == b && a.is_sign_negative() == b.is_sign_negative()
+}
+
+fn same_pose<T: Real>(a: &Pose<T>, b: &Pose<T>) -> bool {
+    a.rotation
+        .iter()
+        .chain(a.translation.iter())
+        .zip(b.rotation.iter().chain(b.translation.iter()))
+        .all(|(&x, &y)| same(x, y))
 }
 
 fn twist_of<T: Real>(c: &CartesianSample<T>) -> Twist<T> {
@@ -193,7 +218,47 @@ impl<T: Real> Tracker<T> {
             elapsed: T::zero(),
             q,
             ws: Workspace::new(),
+            ik_cache: None,
         }
+    }
+
+    /// The joints of a sample: a Cartesian one's IK branch nearest to the joints commanded
+    /// so far, as [`crate::preflight::joints_of`] gives them. The IK of a pose solved last
+    /// time is taken from the cache: the same pose, tolerances and robot (a tracker serves
+    /// one robot) give the same branches.
+    fn joints_of(
+        &mut self,
+        robot: &Robot<T>,
+        sample: &Sample<T>,
+        ik: &IkConfig<T>,
+    ) -> Result<Joints<T>, IkError> {
+        let c = match sample {
+            Sample::Joint(j) => return Ok(j.q),
+            Sample::Cartesian(c) => c,
+        };
+        let pose = Pose {
+            rotation: c.rotation,
+            translation: c.position,
+        };
+        let solutions = match &self.ik_cache {
+            Some(k) if k.config == *ik && same_pose(&k.pose, &pose) => Solutions {
+                branches: k.branches.iter().flatten().copied().collect(),
+            },
+            _ => {
+                let solutions = ik_solve(robot, &pose, ik)?;
+                let mut branches = [None; 4];
+                for (slot, b) in branches.iter_mut().zip(solutions.branches.iter()) {
+                    *slot = Some(*b);
+                }
+                self.ik_cache = Some(IkCache {
+                    pose,
+                    config: *ik,
+                    branches,
+                });
+                solutions
+            }
+        };
+        Ok(solutions.nearest_within_limits(&self.q)?.q)
     }
 
     /// The joints commanded so far.
@@ -242,9 +307,9 @@ impl<T: Real> Tracker<T> {
             Sample::Joint(j) => (j.qdot, T::zero(), None),
             Sample::Cartesian(c) => {
                 let q_ref = match self.kind {
-                    TrackerKind::FeedForward => {
-                        joints_of(robot, &now, &self.q, &config.ik).map_err(ControlError::Ik)?
-                    }
+                    TrackerKind::FeedForward => self
+                        .joints_of(robot, &now, &config.ik)
+                        .map_err(ControlError::Ik)?,
                     TrackerKind::ResolvedRate { .. } => self.q,
                 };
                 let s = solve(
@@ -272,7 +337,7 @@ impl<T: Real> Tracker<T> {
         }
         let mut tau_next = (self.tau + scale * dt).min(motion.duration());
         // 3. The joint target at the end of the period.
-        let mut q_next = self.target(robot, motion, config, tau_next)?;
+        let mut q_next = self.target(robot, motion, config, &now, tau_next)?;
         // 4. Speed guard on what is actually commanded (the nominal rate is a linearisation).
         if !step {
             let mut ratio = T::one();
@@ -285,7 +350,7 @@ impl<T: Real> Tracker<T> {
             if ratio > T::one() {
                 tau_next = self.tau + (tau_next - self.tau) / ratio;
                 scale /= ratio;
-                let retry = self.target(robot, motion, config, tau_next)?;
+                let retry = self.target(robot, motion, config, &now, tau_next)?;
                 // Whatever is left over is cut off: the limit is never exceeded.
                 q_next = Joints::from_fn(|i, _| {
                     let lim = robot.max_speed[i] * dt;
@@ -330,19 +395,21 @@ impl<T: Real> Tracker<T> {
         })
     }
 
+    /// The joints at motion time `tau`, from `now`, the reference at the tracker's time.
     fn target(
         &mut self,
         robot: &Robot<T>,
         motion: &Motion<T>,
         config: &ControlConfig<T>,
+        now: &Sample<T>,
         tau: T,
     ) -> Result<Joints<T>, ControlError> {
         let next = self.reference(motion, tau)?;
         match (&next, self.kind) {
             (Sample::Joint(j), _) => Ok(j.q),
-            (Sample::Cartesian(_), TrackerKind::FeedForward) => {
-                joints_of(robot, &next, &self.q, &config.ik).map_err(ControlError::Ik)
-            }
+            (Sample::Cartesian(_), TrackerKind::FeedForward) => self
+                .joints_of(robot, &next, &config.ik)
+                .map_err(ControlError::Ik),
             (
                 Sample::Cartesian(c),
                 TrackerKind::ResolvedRate {
@@ -351,7 +418,6 @@ impl<T: Real> Tracker<T> {
                 },
             ) => {
                 // Predictor: the rate law at the start of the period.
-                let now = self.reference(motion, self.tau)?;
                 let Sample::Cartesian(c0) = now else {
                     return Ok(self.q);
                 };
@@ -366,7 +432,7 @@ impl<T: Real> Tracker<T> {
                 // The feed-forward twist over the motion time actually advanced (shorter than
                 // scale * dt at the motion's end).
                 let advance = (tau - self.tau) / config.period;
-                let xi = twist_of(&c0) * advance
+                let xi = twist_of(c0) * advance
                     + Twist::from_fn(|r, _| {
                         if r < 3 {
                             ep[r] * k_position
@@ -451,6 +517,53 @@ mod tests {
         TrackerKind::ResolvedRate {
             k_position: from_f32(10.0),
             k_orientation: from_f32(10.0),
+        }
+    }
+
+    /// Steps a tracker through `spec` twice, once with its IK cache emptied before every
+    /// step: every command must be the same, bit for bit. Returns the cache hits.
+    fn cache_changes_nothing<T: Real>(spec: &crate::motion::MotionSpec) -> usize {
+        let r = Robot::<T>::lynx();
+        let m = Motion::new(spec, &r, &Joints::zeros()).unwrap();
+        let cfg = ControlConfig::new(from_f64(0.02));
+        let start = joints_of_now(&r, &m);
+        let mut cached = Tracker::new(TrackerKind::FeedForward, start);
+        let mut fresh = Tracker::new(TrackerKind::FeedForward, start);
+        let mut hits = 0;
+        for _ in 0..1000 {
+            let before = cached.ik_cache;
+            let a = cached.step(&r, &m, &cfg).unwrap();
+            if let (Some(b), Sample::Cartesian(c)) = (&before, m.sample(fresh.tau).unwrap()) {
+                let pose = Pose {
+                    rotation: c.rotation,
+                    translation: c.position,
+                };
+                hits += usize::from(same_pose(&b.pose, &pose));
+            }
+            fresh.ik_cache = None;
+            let b = fresh.step(&r, &m, &cfg).unwrap();
+            assert_eq!(std::format!("{a:?}"), std::format!("{b:?}"));
+            if a.done {
+                break;
+            }
+        }
+        hits
+    }
+
+    fn joints_of_now<T: Real>(r: &Robot<T>, m: &Motion<T>) -> Joints<T> {
+        crate::preflight::joints_of(r, &m.sample(T::zero()).unwrap(), &Joints::zeros(), &{
+            ControlConfig::<T>::new(from_f64(0.02)).ik
+        })
+        .unwrap()
+    }
+
+    #[test]
+    fn the_ik_cache_changes_no_feed_forward_command() {
+        for spec in [seed_line(0.0762), seed_circle(0.0762)] {
+            // Most periods start at the pose the last one ended at.
+            assert!(cache_changes_nothing::<f64>(&spec) > 40);
+            assert!(cache_changes_nothing::<f32>(&spec) > 40);
+            assert!(cache_changes_nothing::<Fixed>(&spec) > 40);
         }
     }
 

@@ -25,9 +25,9 @@ use core::fmt;
 
 use nalgebra::Vector3;
 
-use crate::fk::{Pose, tool_pose};
+use crate::fk::{Pose, Trig, tool_pose_from_trig};
 use crate::ik::{Branch, IkConfig, IkError, Solutions, solve as ik_solve};
-use crate::jacobian::{Twist, jacobian};
+use crate::jacobian::{Jacobian, Twist, jacobian_from_trig};
 use crate::orientation::rotation_error;
 use crate::robot::{JOINTS, Joints, Robot};
 use crate::scalar::{Real, from_f64, is_finite};
@@ -302,6 +302,9 @@ impl<T: Real> Tracker<T> {
         let now = self.reference(motion, self.tau)?;
         let step = motion.is_step();
         // 1. The nominal joint rate at the current motion time, and the conditioning.
+        // The resolved-rate tracker linearises at the joints commanded so far: their
+        // trigonometry and Jacobian serve its predictor too.
+        let mut at_q = None;
         let (qdot_nominal, sigma, quality) = match &now {
             Sample::Joint(j) => (j.qdot, T::zero(), None),
             Sample::Cartesian(c) => {
@@ -311,13 +314,13 @@ impl<T: Real> Tracker<T> {
                         .map_err(ControlError::Ik)?,
                     TrackerKind::ResolvedRate { .. } => self.q,
                 };
-                let s = solve(
-                    &jacobian(robot, &q_ref),
-                    &twist_of(c),
-                    &config.solver,
-                    &mut self.ws,
-                )
-                .map_err(ControlError::Solve)?;
+                let trig = Trig::new(&q_ref);
+                let j = jacobian_from_trig(robot, &trig);
+                let s = solve(&j, &twist_of(c), &config.solver, &mut self.ws)
+                    .map_err(ControlError::Solve)?;
+                if matches!(self.kind, TrackerKind::ResolvedRate { .. }) {
+                    at_q = Some((trig, j));
+                }
                 (s.qdot, s.sigma_min, Some(s.quality))
             }
         };
@@ -336,7 +339,7 @@ impl<T: Real> Tracker<T> {
         }
         let mut tau_next = (self.tau + scale * dt).min(motion.duration());
         // 3. The joint target at the end of the period.
-        let mut q_next = self.target(robot, motion, config, &now, tau_next)?;
+        let mut q_next = self.target(robot, motion, config, &now, at_q.as_ref(), tau_next)?;
         // 4. Speed guard on what is actually commanded (the nominal rate is a linearisation).
         if !step {
             let mut ratio = T::one();
@@ -349,7 +352,7 @@ impl<T: Real> Tracker<T> {
             if ratio > T::one() {
                 tau_next = self.tau + (tau_next - self.tau) / ratio;
                 scale /= ratio;
-                let retry = self.target(robot, motion, config, &now, tau_next)?;
+                let retry = self.target(robot, motion, config, &now, at_q.as_ref(), tau_next)?;
                 // Whatever is left over is cut off: the limit is never exceeded.
                 q_next = Joints::from_fn(|i, _| {
                     let lim = robot.max_speed[i] * dt;
@@ -394,13 +397,15 @@ impl<T: Real> Tracker<T> {
         })
     }
 
-    /// The joints at motion time `tau`, from `now`, the reference at the tracker's time.
+    /// The joints at motion time `tau`, from `now`, the reference at the tracker's time,
+    /// and `at_q`, the trigonometry and Jacobian at the joints commanded so far if known.
     fn target(
         &mut self,
         robot: &Robot<T>,
         motion: &Motion<T>,
         config: &ControlConfig<T>,
         now: &Sample<T>,
+        at_q: Option<&(Trig<T>, Jacobian<T>)>,
         tau: T,
     ) -> Result<Joints<T>, ControlError> {
         let next = self.reference(motion, tau)?;
@@ -420,7 +425,16 @@ impl<T: Real> Tracker<T> {
                 let Sample::Cartesian(c0) = now else {
                     return Ok(self.q);
                 };
-                let at = tool_pose(robot, &self.q);
+                let computed;
+                let (trig, j) = match at_q {
+                    Some((t, j)) => (t, j),
+                    None => {
+                        let t = Trig::new(&self.q);
+                        computed = (t, jacobian_from_trig(robot, &t));
+                        (&computed.0, &computed.1)
+                    }
+                };
+                let at = tool_pose_from_trig(robot, trig);
                 let (ep, eo) = pose_error(
                     &Pose {
                         rotation: c0.rotation,
@@ -439,8 +453,7 @@ impl<T: Real> Tracker<T> {
                             eo[r - 3] * k_orientation
                         }
                     });
-                let s = solve(&jacobian(robot, &self.q), &xi, &config.solver, &mut self.ws)
-                    .map_err(ControlError::Solve)?;
+                let s = solve(j, &xi, &config.solver, &mut self.ws).map_err(ControlError::Solve)?;
                 let mut q = self.q + s.qdot * config.period;
                 // Corrector: Newton steps on the pose error at the end of the period.
                 let target = Pose {
@@ -448,9 +461,11 @@ impl<T: Real> Tracker<T> {
                     translation: c.position,
                 };
                 for _ in 0..config.corrections {
-                    let (ep, eo) = pose_error(&target, &tool_pose(robot, &q));
+                    let t = Trig::new(&q);
+                    let (ep, eo) = pose_error(&target, &tool_pose_from_trig(robot, &t));
                     let delta = Twist::from_fn(|r, _| if r < 3 { ep[r] } else { eo[r - 3] });
-                    let s = solve(&jacobian(robot, &q), &delta, &config.solver, &mut self.ws)
+                    let j = jacobian_from_trig(robot, &t);
+                    let s = solve(&j, &delta, &config.solver, &mut self.ws)
                         .map_err(ControlError::Solve)?;
                     q += s.qdot;
                 }
@@ -463,6 +478,7 @@ impl<T: Real> Tracker<T> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::fk::tool_pose;
     use crate::preflight::{PreflightConfig, run};
     use crate::scalar::{Fixed, from_f32, to_f64};
     use crate::trajectory::tests_support::{seed_circle, seed_line};
@@ -624,5 +640,43 @@ mod tests {
         assert!(c.done);
         assert!((c.q[0] - 1.4).abs() < 1e-6, "{:?}", c.q);
         assert!((c.tau - 2.8).abs() < 1e-6);
+    }
+
+    /// FNV-1a over the bits of every command of a resolved-rate run of the seed line and
+    /// circle (f32, the board's scalar).
+    fn resolved_rate_bits() -> u64 {
+        let mut h = 0xcbf2_9ce4_8422_2325u64;
+        for spec in [seed_line(0.0762), seed_circle(0.0762)] {
+            let r = Robot::<f32>::lynx();
+            let m = Motion::new(&spec, &r, &Joints::zeros()).unwrap();
+            let cfg = ControlConfig::new(0.02f32);
+            let mut tr = Tracker::new(
+                resolved(),
+                Joints::from_fn(|i, _| [0.1, 0.2, -0.3, 0.1, 0.05][i]),
+            );
+            for _ in 0..1000 {
+                let c = tr.step(&r, &m, &cfg).unwrap();
+                for x in
+                    c.q.iter()
+                        .chain(c.qdot.iter())
+                        .chain([c.tau, c.slowdown, c.sigma_min].iter())
+                {
+                    for b in x.to_bits().to_le_bytes() {
+                        h = (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3);
+                    }
+                }
+                if c.done {
+                    break;
+                }
+            }
+        }
+        h
+    }
+
+    #[test]
+    fn resolved_rate_commands_keep_their_bits() {
+        // Recorded before the predictor shared the step's trigonometry and Jacobian: the
+        // sharing reorders no arithmetic.
+        assert_eq!(resolved_rate_bits(), 0x0aa8_7e86_ad37_103a);
     }
 }

@@ -88,6 +88,14 @@ pub trait Real: RealField + Copy {
         atan2_by_octant(self, x)
     }
 
+    /// `1 / self`. A division by default; fixed point has a faster one ([`fixed::reciprocal`],
+    /// saturating at zero): where one divisor serves several quotients, multiplying by its
+    /// reciprocal saves the divisions.
+    #[inline]
+    fn reciprocal(self) -> Self {
+        Self::one() / self
+    }
+
     /// `sqrt(self^2 + b^2)` without overflowing the squares: what [`hypot`] computes.
     #[inline]
     fn hypotenuse(self, b: Self) -> Self {
@@ -184,10 +192,10 @@ where
         Self::from_bits(fixed::asin::<Self>(self.to_bits()))
     }
 
-    /// pi/2 - asin x, clamped to [-1, 1]; as [`fixed::asin`] plus the rounding of pi/2.
+    /// Clamped to [-1, 1]; within half a unit in the last place plus 1.5e-7 ([`fixed::acos`]).
     #[inline]
     fn arccos(self) -> Self {
-        Self::frac_pi_2() - self.arcsin()
+        Self::from_bits(fixed::acos::<Self>(self.to_bits()))
     }
 
     /// Nearest value, saturated; NaN gives 0 ([`fixed::of_f32`]).
@@ -228,6 +236,13 @@ where
             base
         };
         if self.to_bits() < 0 { -angle } else { angle }
+    }
+
+    /// Saturated at the largest magnitude (also at zero); within half a unit in the last
+    /// place plus a relative 3e-8 ([`fixed::reciprocal`]).
+    #[inline]
+    fn reciprocal(self) -> Self {
+        Self::from_bits(fixed::reciprocal::<Self>(self.to_bits()))
     }
 
     /// Saturated at the largest value; within half a unit in the last place plus a

@@ -133,3 +133,63 @@ fn fixed_i16f16_agrees_with_f64_within_the_documented_bounds_without_overflow() 
     assert!(e.ik_position < 5e-4, "{e:?}");
     assert!(e.ivk_relative < 0.1, "{e:?}");
 }
+
+/// The scalar functions the kinematics call, through the `Real` trait and the free
+/// functions, for I16F16 against f64: the bounds stated in `scalar::fixed` (one unit in the
+/// last place is 2^-16).
+#[test]
+fn fixed_i16f16_scalar_functions_are_within_their_stated_bounds() {
+    use lynx_firmware::scalar::{atan2, hypot, sqrt};
+    const ULP: f64 = 1.0 / 65536.0;
+    let fx = |x: f64| from_f64::<Fixed>(x);
+    let mut seed = 77u64;
+    let (mut e_sin, mut e_atan2, mut e_asin, mut e_acos) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+    for _ in 0..50_000 {
+        // Angles and sums of joint angles: |x| < 8 rad.
+        let x = to_f64(fx((lcg(&mut seed) - 0.5) * 16.0));
+        let (s, c) = fx(x).sincos();
+        e_sin = e_sin
+            .max((to_f64(s) - x.sin()).abs())
+            .max((to_f64(c) - x.cos()).abs());
+        // Coordinates from 15 um to 2 m, any quadrant.
+        let y = to_f64(fx((lcg(&mut seed) - 0.5) * 4.0 * lcg(&mut seed).powi(4)));
+        let xx = to_f64(fx((lcg(&mut seed) - 0.5) * 4.0));
+        let want = if x == 0.0 && y == 0.0 {
+            0.0
+        } else {
+            y.atan2(xx)
+        };
+        e_atan2 = e_atan2.max((to_f64(atan2(fx(y), fx(xx))) - want).abs());
+        let u = to_f64(fx(lcg(&mut seed) * 2.0 - 1.0));
+        e_asin = e_asin.max((to_f64(fx(u).arcsin()) - u.asin()).abs());
+        e_acos = e_acos.max((to_f64(fx(u).arccos()) - u.acos()).abs());
+        let a = to_f64(fx(lcg(&mut seed) * 1000.0));
+        let r = to_f64(sqrt(fx(a)));
+        assert!(
+            (r - a.sqrt()).abs() <= 0.5 * ULP + 4e-8 * a.sqrt(),
+            "sqrt {a}: {r}"
+        );
+        let h = to_f64(hypot(fx(y * 100.0), fx(xx * 100.0)));
+        let hw = to_f64(fx(y * 100.0)).hypot(to_f64(fx(xx * 100.0)));
+        assert!(
+            (h - hw).abs() <= 0.5 * ULP + 1.2e-7 * hw,
+            "hypot {y} {xx}: {h}"
+        );
+        let d = to_f64(fx((lcg(&mut seed) - 0.5) * 200.0));
+        if d.abs() >= 1.0 / 256.0 {
+            let inv = to_f64(fx(d).reciprocal());
+            assert!((inv - 1.0 / d).abs() <= ULP, "1/{d}: {inv}");
+        }
+        let w = (lcg(&mut seed) - 0.5) as f32 * 6e4;
+        assert_eq!(
+            Fixed::of_f32(w).as_f32(),
+            to_f64(from_f64::<Fixed>(f64::from(w))) as f32
+        );
+    }
+    assert!(e_sin < 0.5 * ULP + 6e-8, "sin/cos {e_sin:e}");
+    assert!(e_atan2 < ULP + 1e-7, "atan2 {e_atan2:e}");
+    assert!(e_asin < 0.5 * ULP + 1.5e-7, "asin {e_asin:e}");
+    assert!(e_acos < 0.5 * ULP + 1.5e-7, "acos {e_acos:e}");
+    assert!(Fixed::of_f32(f32::NAN).finite());
+    assert_eq!(sqrt(fx(-1.0)), fx(0.0));
+}

@@ -80,6 +80,21 @@ fn mul30(a: i32, b: i32) -> i32 {
     mulhi(a, b) << 2
 }
 
+/// The leading zeros of a nonzero `x`, by halving: the M0 has no CLZ instruction, and
+/// `u32::leading_zeros` is a call to `__clzsi2` (about twice as many instructions).
+#[inline(always)]
+fn leading_zeros(x: u32) -> u32 {
+    let mut x = x;
+    let mut n = 0;
+    for step in [16, 8, 4, 2, 1] {
+        if x >> (32 - step) == 0 {
+            n += step;
+            x <<= step;
+        }
+    }
+    n
+}
+
 /// Q30 to `frac` fractional bits, rounded to nearest (`frac` <= 29).
 #[inline(always)]
 fn q30_to(v: i32, frac: u32) -> i32 {
@@ -175,13 +190,10 @@ fn atan_q30(t: i32) -> i32 {
 }
 
 /// n / d in Q30 for 0 <= n <= d, d > 0 (so in [0, 1]), without a divide: d is normalised to
-/// E in [1, 2), 1/E is found by three Newton steps from the linear estimate 24/17 - 8/17 E
-/// (relative error 1/17, then 3.5e-3, 1.2e-5, 1.5e-10) and multiplied by n.
+/// E in [1, 2) and n multiplied by [`recip_q30`] of it.
 ///
 /// Within 3e-8 of n / d.
 fn div_q30(n: u32, d: u32) -> i32 {
-    const SEED_A: i32 = q30(24.0 / 17.0);
-    const SEED_B: i32 = q30(8.0 / 17.0);
     if d == 0 {
         return 0;
     }
@@ -190,15 +202,62 @@ fn div_q30(n: u32, d: u32) -> i32 {
     } else {
         (n, d)
     };
-    let s = d.leading_zeros() - 1;
+    let s = leading_zeros(d) - 1;
     // e in [2^30, 2^31): E in Q30. n << s <= e.
     let e = (d << s) as i32;
     let m = (n.min(d) << s) as i32;
+    mul30(m, recip_q30(e)).clamp(0, ONE)
+}
+
+/// 1/E in Q30 for E in Q30 in [1, 2) (so in (0.5, 1]): three Newton steps from the linear
+/// estimate 24/17 - 8/17 E (relative error 1/17, then 3.5e-3, 1.2e-5, 1.5e-10). Within
+/// 2e-8 of 1/E.
+fn recip_q30(e: i32) -> i32 {
+    const SEED_A: i32 = q30(24.0 / 17.0);
+    const SEED_B: i32 = q30(8.0 / 17.0);
     let mut y = SEED_A - mul30(SEED_B, e);
     for _ in 0..3 {
         y += mul30(y, ONE - mul30(e, y));
     }
-    mul30(m, y).clamp(0, ONE)
+    y
+}
+
+/// 1/x of the bits of a fixed-point number, in the same format, saturated at the largest
+/// magnitude (also for x = 0, where `/` would panic): |x| normalised to E in [1, 2) for
+/// [`recip_q30`], then scaled back.
+///
+/// Within half a unit in the last place plus a relative 3e-8. For I16F16 that is 1/x
+/// within one unit wherever |1/x| <= 256, against 200 to 300 instructions of a `/` on the
+/// M0 (a 64-bit division).
+pub fn reciprocal<T: FracBits>(x: i32) -> i32 {
+    let a = x.unsigned_abs();
+    if a == 0 {
+        return i32::MAX;
+    }
+    // |x| = e 2^-s with e in [2^30, 2^31); |x| = 2^31 is the one case with s = -1.
+    let (e, s) = if a >= 1 << 31 {
+        ((a >> 1) as i32, -1)
+    } else {
+        let s = leading_zeros(a) as i32 - 1;
+        ((a << s) as i32, s)
+    };
+    let y = recip_q30(e) as u32;
+    // 2^(2 FRAC) / |x| = y 2^(2 FRAC + s - 60).
+    let shift = 60 - 2 * T::FRAC as i32 - s;
+    let magnitude = if shift <= 0 {
+        if shift < -1 || y > (i32::MAX as u32) >> 1 {
+            i32::MAX as u32
+        } else {
+            y << (-shift) as u32
+        }
+    } else if shift >= 32 {
+        0
+    } else {
+        let shift = shift as u32;
+        (y + (1 << (shift - 1))) >> shift
+    };
+    let magnitude = magnitude.min(i32::MAX as u32) as i32;
+    if x < 0 { -magnitude } else { magnitude }
 }
 
 /// pi/2 in Q30.
@@ -227,20 +286,21 @@ pub fn atan2_first_quadrant<T: FracBits>(y: i32, x: i32) -> i32 {
     q30_to(atan2_q30(y.unsigned_abs(), x.unsigned_abs()), T::FRAC)
 }
 
-/// sqrt(v) in Q30 for v in Q30 in [0.5, 2): y = 1/sqrt(v) from a linear estimate on [1, 2)
-/// (1.2635 - 0.286 v, relative error 2.3e-2; scaled by sqrt 2 on [0.5, 1)), three Newton
-/// steps (7.6e-4, 8.7e-7, 1.1e-12), then v y. Within 4e-8 of sqrt(v).
+/// sqrt(v) in Q30 for v in Q30 in [0.5, 2): y = 1/sqrt(v) from a quadratic estimate on
+/// [1, 2) (minimax, relative error 3.2e-3; on [0.5, 1) taken at 2v and scaled by sqrt 2),
+/// two Newton steps (1.5e-5, 3.5e-10), then v y. Within 4e-8 of sqrt(v).
 fn sqrt_q30(v: i32) -> i32 {
-    let (a, b) = if v >= ONE {
-        (q30(1.2635), q30(0.286))
+    const C0: i32 = q30(1.579_638_646_176_256_8);
+    const C1: i32 = q30(-0.730_513_694_303_172);
+    const C2: i32 = q30(0.147_687_375_897_001_65);
+    const SQRT_2: i32 = q30(core::f64::consts::SQRT_2);
+    let mut y = if v >= ONE {
+        C0 + mul30(v, C1 + mul30(v, C2))
     } else {
-        (
-            q30(1.2635 * core::f64::consts::SQRT_2),
-            q30(0.572 * core::f64::consts::SQRT_2),
-        )
+        let w = v << 1;
+        mul30(C0 + mul30(w, C1 + mul30(w, C2)), SQRT_2)
     };
-    let mut y = a - mul30(b, v);
-    for _ in 0..3 {
+    for _ in 0..2 {
         // y += y (1 - v y^2) / 2, with v y formed first so that no product reaches 2.
         let t = mul30(mul30(v, y), y);
         y += mul30(y, (ONE - t) >> 1);
@@ -255,7 +315,7 @@ fn sqrt_frac(u: u32, frac: u32) -> u32 {
         return 0;
     }
     // u 2^s in [2^30, 2^31), or one step lower so that 30 + frac - s is even.
-    let s0 = u.leading_zeros() as i32 - 1;
+    let s0 = leading_zeros(u) as i32 - 1;
     let s = if (30 + frac as i32 - s0) % 2 == 0 {
         s0
     } else {
@@ -311,15 +371,38 @@ pub fn hypot(a: i32, b: i32) -> i32 {
 ///
 /// Within half a unit in the last place plus 1.5e-7 of the exact value.
 pub fn asin<T: FracBits>(x: i32) -> i32 {
+    let (s, c) = sine_cosine_q30::<T>(x);
+    let angle = q30_to(atan2_q30(s, c), T::FRAC);
+    if x < 0 { -angle } else { angle }
+}
+
+/// acos x of the bits of a fixed-point number in [-1, 1] (clamped there), in the same
+/// format: atan2(sqrt(1 - x) sqrt(1 + x), |x|) as in [`asin`], reflected about pi/2 for
+/// x < 0 in Q29 and rounded once.
+///
+/// Within half a unit in the last place plus 1.5e-7 of the exact value.
+pub fn acos<T: FracBits>(x: i32) -> i32 {
+    const PI_Q29: i32 = (core::f64::consts::PI * (1u32 << 29) as f64 + 0.5) as i32;
+    let (s, c) = sine_cosine_q30::<T>(x);
+    let base = atan2_q30(c, s);
+    if x < 0 {
+        let shift = 29 - T::FRAC;
+        (PI_Q29 - (base >> 1) + (1 << (shift - 1))) >> shift
+    } else {
+        q30_to(base, T::FRAC)
+    }
+}
+
+/// |x| clamped to 1 and sqrt(1 - x^2), both in Q30, from the bits of a fixed-point number:
+/// 1 - |x| is exact and its root is taken after normalisation.
+fn sine_cosine_q30<T: FracBits>(x: i32) -> (u32, u32) {
     const SQRT_2: i32 = q30(core::f64::consts::SQRT_2);
     let f = T::FRAC;
     let xq = (x.unsigned_abs().min(1 << f) << (30 - f)) as i32;
     let root_1mx = sqrt_frac((ONE - xq) as u32, 30) as i32;
     // sqrt(1 + x) = sqrt 2 sqrt((1 + x) / 2), the argument in [0.5, 1].
     let root_1px = mul30(sqrt_q30((ONE >> 1) + (xq >> 1)), SQRT_2);
-    let c = mul30(root_1mx, root_1px).max(0) as u32;
-    let angle = q30_to(atan2_q30(xq as u32, c), f);
-    if x < 0 { -angle } else { angle }
+    (xq as u32, mul30(root_1mx, root_1px).max(0) as u32)
 }
 
 /// The bits of the fixed-point number nearest to `x` (ties to even, as `fixed`'s `from_num`
@@ -398,6 +481,48 @@ mod tests {
             simba::scalar::FixedI4F28::from_num(1).to_bits(),
             1 << simba::scalar::FixedI4F28::FRAC
         );
+    }
+
+    #[test]
+    fn leading_zeros_matches_the_library() {
+        for k in 0..32 {
+            for x in [
+                1u32 << k,
+                (1u32 << k) | 1,
+                (1u32 << k).wrapping_mul(3) | (1 << k),
+            ] {
+                assert_eq!(leading_zeros(x), x.leading_zeros(), "{x:#x}");
+            }
+        }
+        assert_eq!(leading_zeros(u32::MAX), 0);
+    }
+
+    #[test]
+    fn reciprocal_is_within_half_an_ulp_and_a_relative_3e_8() {
+        for bits in (1..i32::MAX - 7919)
+            .step_by(7919)
+            .chain(1..70_000)
+            .flat_map(|b| [b, -b])
+        {
+            for (got, frac) in [
+                (reciprocal::<FixedI16F16>(bits), 16),
+                (reciprocal::<FixedI8F24>(bits), 24),
+                (reciprocal::<simba::scalar::FixedI17F15>(bits), 15),
+            ] {
+                let one = (1u64 << frac) as f64;
+                let want = (one * one / bits as f64).clamp(-(i32::MAX as f64), i32::MAX as f64);
+                let bound = 0.5 + 3e-8 * want.abs() + 1e-9;
+                assert!(
+                    (got as f64 - want).abs() < bound,
+                    "{bits} {frac}: {got} vs {want}"
+                );
+            }
+        }
+        assert_eq!(reciprocal::<FixedI16F16>(0), i32::MAX);
+        assert_eq!(reciprocal::<FixedI16F16>(2 << 16), 1 << 15);
+        assert_eq!(reciprocal::<FixedI16F16>(-4 << 16), -(1 << 14));
+        assert_eq!(reciprocal::<FixedI16F16>(i32::MIN), -2);
+        assert_eq!(reciprocal::<FixedI16F16>(1), i32::MAX);
     }
 
     #[test]
@@ -557,6 +682,13 @@ mod tests {
             worst24 = worst24.max((got - val::<FixedI8F24>(bits).asin()).abs());
         }
         assert!(worst24 < 0.5 * U24 + 1.5e-7, "{worst24:e}");
+        let mut worst_acos = 0.0f64;
+        for bits in -(1 << 16)..=(1 << 16) {
+            let got = val::<FixedI16F16>(acos::<FixedI16F16>(bits));
+            worst_acos = worst_acos.max((got - val::<FixedI16F16>(bits).acos()).abs());
+        }
+        assert!(worst_acos < 0.5 * U16 + 1.5e-7, "acos {worst_acos:e}");
+        assert_eq!(acos::<FixedI16F16>(-1 << 16), 205887);
         // Clamped outside [-1, 1].
         assert_eq!(asin::<FixedI16F16>(3 << 16), asin::<FixedI16F16>(1 << 16));
     }

@@ -1099,10 +1099,14 @@ impl<const N: usize> Sink for VecSink<'_, N> {
 }
 
 fn no_repeats<I: Iterator<Item = Channel> + Clone>(channels: I) -> Result<(), EncodeError> {
-    for (i, c) in channels.clone().enumerate() {
-        if channels.clone().take(i).any(|e| e == c) {
+    // One bit per channel: channel numbers are below 32 by construction.
+    let mut seen = 0u32;
+    for c in channels {
+        let bit = 1u32 << (c.0 % CHANNELS);
+        if seen & bit != 0 {
             return Err(EncodeError::DuplicateChannel { channel: c.0 });
         }
+        seen |= bit;
     }
     Ok(())
 }
@@ -1160,6 +1164,21 @@ impl Command<'_> {
         s.byte(b'\r');
     }
 
+    /// A bound on [`Command::encoded_len`] from the command's shape alone: every number at
+    /// its widest.
+    fn max_len(&self) -> usize {
+        // "#31P2500S65535" per channel, "T65535", "\r"; "#31P0" per limp channel.
+        match *self {
+            Command::Move { moves, .. } => moves.len() * 14 + 7,
+            Command::Stop(_) => 8,
+            Command::Limp(Limp::Channel(_)) => 6,
+            Command::Limp(Limp::Channels(chs)) => chs.len() * 5 + 1,
+            Command::Limp(Limp::All) => usize::from(CHANNELS) * 5 + 1,
+            Command::QueryMoving => 2,
+            Command::QueryPulse(_) => 5,
+        }
+    }
+
     /// The number of bytes the command takes on the wire (its `\r` included).
     pub fn encoded_len(&self) -> Result<usize, EncodeError> {
         self.check()?;
@@ -1171,6 +1190,19 @@ impl Command<'_> {
     /// Writes the command at the start of `out` and returns its length; on error nothing
     /// of `out` is changed.
     pub fn encode(&self, out: &mut [u8]) -> Result<usize, EncodeError> {
+        if out.len() >= self.max_len() {
+            // Room for the longest form of the command: one pass, no counting first.
+            self.check()?;
+            let mut s = SliceSink {
+                buf: out,
+                at: 0,
+                overflow: false,
+            };
+            self.write(&mut s);
+            if !s.overflow {
+                return Ok(s.at);
+            }
+        }
         let needed = self.encoded_len()?;
         if needed > out.len() {
             return Err(EncodeError::BufferFull {
@@ -1695,6 +1727,27 @@ mod tests {
             time_ms: Some(65535),
         });
         assert_eq!(s.as_str(), "#31P2500S65535T65535\r");
+        let widest = Command::Move {
+            moves: &[mv],
+            time_ms: Some(65535),
+        };
+        assert_eq!(widest.max_len(), s.len());
+        let ch = Channel::new(31).unwrap();
+        for cmd in [
+            Command::Stop(ch),
+            Command::Limp(Limp::Channel(ch)),
+            Command::Limp(Limp::Channels(&[ch, Channel::new(30).unwrap()])),
+            Command::Limp(Limp::All),
+            Command::QueryMoving,
+            Command::QueryPulse(ch),
+        ] {
+            assert!(cmd.max_len() >= cmd.encoded_len().unwrap(), "{cmd:?}");
+            // At exactly the bound, the one-pass path writes what the counted path does.
+            let mut at_bound = [0u8; 200];
+            let n = cmd.encode(&mut at_bound[..cmd.max_len()]).unwrap();
+            assert_eq!(n, cmd.encoded_len().unwrap());
+            assert_eq!(&at_bound[..n], encode(cmd).as_bytes());
+        }
     }
 
     #[test]

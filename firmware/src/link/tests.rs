@@ -1021,3 +1021,24 @@ fn encode_closes_a_full_cobs_block_at_the_end_as_postcard_does() {
         frame_by_flavors(payload.as_slice(), 300)
     );
 }
+
+#[test]
+fn encode_fits_full_cobs_blocks_into_the_tightest_buffer() {
+    // Non-zero payloads whose COBS data spans one or two full blocks, in buffers from
+    // too short to roomy: the single pass agrees with postcard's flavors on every size.
+    for len in [248usize, 249, 250, 300, 500, 502, 503, 504] {
+        let payload = vec![0x11u8; len];
+        let frame_len = frame_by_flavors(payload.as_slice(), 2048).unwrap().len();
+        for capacity in frame_len - 3..frame_len + 3 {
+            let mut buf = vec![0u8; capacity];
+            let ours = encode(payload.as_slice(), &mut buf)
+                .ok()
+                .map(|n| buf[..n].to_vec());
+            assert_eq!(
+                ours,
+                frame_by_flavors(payload.as_slice(), capacity),
+                "{len} bytes in {capacity}"
+            );
+        }
+    }
+}

@@ -270,9 +270,9 @@ pub fn run(args: &BenchArgs) -> Result<(String, ExitCode)> {
         s
     } else {
         format!(
-            "firmware: {}\n{}",
-            firmware.name(),
-            table(&rows, &t, args.repeat)
+            "{}firmware: {}\n",
+            table(&rows, &t, args.repeat),
+            firmware.name()
         )
     };
     Ok((text, ExitCode::SUCCESS))

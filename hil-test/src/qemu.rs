@@ -18,7 +18,7 @@ use lynx_firmware::lockstep::{MAX_MESSAGE_LEN, PANIC_TAG, ToBench, ToBoard};
 
 use crate::port::{FirmwarePort, PeriodOutput, Resources};
 use crate::scenario::ScalarChoice;
-use crate::size::{Sections, read_image};
+use crate::size::read_image;
 
 /// How long the harness waits for QEMU to connect, and for any answer of a running board.
 const TIMEOUT: Duration = Duration::from_secs(20);
@@ -108,7 +108,6 @@ pub struct QemuPort {
     servo: TcpStream,
     clock: TcpStream,
     rx_capacity: usize,
-    image: Sections,
 }
 
 fn listener() -> Result<TcpListener> {
@@ -168,9 +167,6 @@ impl QemuPort {
                 board.build_command()
             );
         }
-        let image = read_image(elf)
-            .with_context(|| format!("reading the board binary {}", elf.display()))?
-            .sections;
         let listeners = [listener()?, listener()?, listener()?];
         let mut cmd = Command::new(qemu);
         cmd.args([
@@ -231,7 +227,6 @@ impl QemuPort {
             servo,
             clock,
             rx_capacity: 0,
-            image,
         };
         match port.read_clock()? {
             ToBench::Ready {
@@ -342,6 +337,9 @@ impl FirmwarePort for QemuPort {
     }
 
     fn resources(&mut self) -> Result<Option<Resources>> {
+        let image = read_image(&self.elf)
+            .with_context(|| format!("reading the board binary {}", self.elf.display()))?
+            .sections;
         self.send_clock(ToBoard::Resources)?;
         match self.read_clock()? {
             ToBench::Resources {
@@ -350,8 +348,8 @@ impl FirmwarePort for QemuPort {
             } => Ok(Some(Resources {
                 stack_peak,
                 stack_size,
-                static_ram: self.image.static_ram(),
-                flash: self.image.flash(),
+                static_ram: image.static_ram(),
+                flash: image.flash(),
             })),
             other => bail!("the board answered a resources query with {other:?}"),
         }

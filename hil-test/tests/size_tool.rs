@@ -479,6 +479,7 @@ fn bench_table_has_one_row_per_scenario_with_positive_finite_figures() {
         "{out}"
     );
     assert!(out.contains("target 30x real time: "), "{out}");
+    assert!(out.ends_with("firmware: in-process\n"), "{out}");
 }
 
 #[test]

@@ -274,27 +274,36 @@ pub fn sin_cos_f32(x: f32) -> (f32, f32) {
     const PIO2_1: f32 = 1.570_312_5;
     const PIO2_2: f32 = 4.837_513e-4;
     const PIO2_3: f32 = 7.549_79e-8;
-    if !x.is_finite() {
-        return (f32::NAN, f32::NAN);
+    // 1.5 * 2^23: adding it rounds to an integer (to nearest) and leaves that integer in the
+    // low mantissa bits, offset by 2^22, without a float-to-int conversion.
+    const SHIFTER: f32 = 12_582_912.0;
+    // Written so that NaN takes the slow path too.
+    if !(x.abs() <= SIN_COS_F32_EXACT_RANGE) {
+        return sin_cos_f32_far(x);
     }
-    let x = if x.abs() > SIN_COS_F32_EXACT_RANGE {
-        x % core::f32::consts::TAU
-    } else {
-        x
-    };
-    // Nearest k, ties away from zero; |k| <= 5216 in the exact range.
-    let k = (x * FRAC_2_PI + 0.5f32.copysign(x)) as i32;
-    let kf = k as f32;
+    let t = x * FRAC_2_PI + SHIFTER;
+    let kf = t - SHIFTER;
     let r = ((x - kf * PIO2_1) - kf * PIO2_2) - kf * PIO2_3;
     let z = r * r;
     let s = r + r * z * (-1.666_665_5e-1 + z * (8.332_161e-3 + z * -1.951_529_6e-4));
     let c = 1.0 - 0.5 * z + z * z * (4.166_664_6e-2 + z * (-1.388_731_6e-3 + z * 2.443_315_7e-5));
-    match k & 3 {
+    // The quadrant: k mod 4 (the 2^22 offset is a multiple of 4).
+    match t.to_bits() & 3 {
         0 => (s, c),
         1 => (c, -s),
         2 => (-s, -c),
         _ => (-c, s),
     }
+}
+
+/// [`sin_cos_f32`] beyond its exact range: NaN for NaN and infinities, else reduced modulo
+/// 2 pi in `f32` first.
+#[cold]
+fn sin_cos_f32_far(x: f32) -> (f32, f32) {
+    if !x.is_finite() {
+        return (f32::NAN, f32::NAN);
+    }
+    sin_cos_f32(x % core::f32::consts::TAU)
 }
 
 /// The fixed-point type the firmware is validated in: 32 bits, 16 fractional bits

@@ -95,14 +95,7 @@ impl FirmwareArgs {
             FirmwareArg::QemuM0 => Board::M0,
         };
         let elf = self.elf.clone().unwrap_or_else(|| board.default_elf());
-        if !elf.exists() {
-            anyhow::bail!(
-                "no firmware binary for {} at {}: build it with\n  {}",
-                board.name(),
-                elf.display(),
-                board.build_command()
-            );
-        }
+        board.check_binary(&elf)?;
         Ok(FirmwareChoice::Qemu { board, elf })
     }
 }

@@ -82,6 +82,19 @@ impl Board {
             .join(self.binary())
     }
 
+    /// Fails, naming the command that builds it, when `elf` does not exist.
+    pub fn check_binary(self, elf: &Path) -> Result<()> {
+        if !elf.exists() {
+            bail!(
+                "no firmware binary for {} at {}: build it with\n  {}",
+                self.name(),
+                elf.display(),
+                self.build_command()
+            );
+        }
+        Ok(())
+    }
+
     /// The command that builds the binary, run from the repository root.
     pub fn build_command(self) -> String {
         format!(
@@ -159,14 +172,7 @@ impl QemuPort {
 
     /// As [`QemuPort::start`], with the emulator program named.
     pub fn start_with(qemu: &str, board: Board, elf: &Path) -> Result<Self> {
-        if !elf.exists() {
-            bail!(
-                "no firmware binary for {} at {}: build it with\n  {}",
-                board.name(),
-                elf.display(),
-                board.build_command()
-            );
-        }
+        board.check_binary(elf)?;
         let listeners = [listener()?, listener()?, listener()?];
         let mut cmd = Command::new(qemu);
         cmd.args([

@@ -458,14 +458,15 @@ fn bench_table_has_one_row_per_scenario_with_positive_finite_figures() {
     assert_eq!(
         header,
         [
-            "scenario", "sim_s", "wall_s", "factor", "build_s", "plant_s", "plant_x", "passed"
+            "scenario", "sim_s", "wall_s", "factor", "build_s", "plant_s", "plant_x", "us_step",
+            "fast_us", "speedup", "passed"
         ]
     );
     let row: Vec<&str> = lines.next().unwrap_or("").split_whitespace().collect();
     assert_eq!(row.len(), header.len(), "{out}");
     assert_eq!(row[0], "seed_4_2_joint1_alone");
-    assert_eq!(row[7], "yes");
-    for (k, v) in header.iter().zip(&row).skip(1).take(6) {
+    assert_eq!(row[10], "yes");
+    for (k, v) in header.iter().zip(&row).skip(1).take(9) {
         let x: f64 = v.parse().unwrap_or(f64::NAN);
         // The build may print as 0.0000 on a fast machine; the rest are well above rounding.
         assert!(
@@ -479,7 +480,38 @@ fn bench_table_has_one_row_per_scenario_with_positive_finite_figures() {
         "{out}"
     );
     assert!(out.contains("target 30x real time: "), "{out}");
-    assert!(out.ends_with("firmware: in-process\n"), "{out}");
+    assert!(
+        out.ends_with("firmware: in-process; loop's plant speed: reference\n"),
+        "{out}"
+    );
+}
+
+#[test]
+fn bench_agreement_shows_both_plant_speeds_and_their_differences() {
+    let out = bench(&[
+        "seed_4_2_joint1_alone",
+        "beyond_table_cut_unknown_table",
+        "--agreement",
+    ]);
+    let mut lines = out.lines();
+    let header: Vec<&str> = lines.next().unwrap_or("").split_whitespace().collect();
+    assert_eq!(
+        header,
+        [
+            "scenario", "rms_ref", "rms_fast", "d_rms", "max_ref", "max_fast", "d_max", "contacts"
+        ]
+    );
+    let row: Vec<&str> = lines.next().unwrap_or("").split_whitespace().collect();
+    assert_eq!(row[0], "seed_4_2_joint1_alone", "{out}");
+    let mm = |i: usize| row[i].parse::<f64>().unwrap_or(f64::NAN);
+    assert!((mm(3) - (mm(2) - mm(1)).abs()).abs() < 2e-4, "{out}");
+    assert!((mm(6) - (mm(5) - mm(4)).abs()).abs() < 2e-4, "{out}");
+    let cut = lines.next().unwrap_or("");
+    assert!(
+        cut.ends_with("finger_left / table, finger_right / table"),
+        "{out}"
+    );
+    assert!(out.contains("contacts differ in 0 of 2 scenarios"), "{out}");
 }
 
 #[test]
@@ -493,7 +525,16 @@ fn bench_json_lines_carry_the_same_figures_and_the_totals() {
     let row = &lines[0];
     assert_eq!(row["scenario"], "seed_4_2_joint1_alone");
     let num = |v: &serde_json::Value, k: &str| v[k].as_f64().unwrap_or(f64::NAN);
-    for k in ["sim_s", "wall_s", "factor", "plant_step_s", "plant_factor"] {
+    for k in [
+        "sim_s",
+        "wall_s",
+        "factor",
+        "plant_step_s",
+        "plant_factor",
+        "plant_us_per_step",
+        "fast_us_per_step",
+        "fast_speedup",
+    ] {
         let v = num(row, k);
         assert!(v.is_finite() && v > 0.0, "{k} = {v}");
     }

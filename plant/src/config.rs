@@ -179,6 +179,23 @@ impl PhysicalCalibration {
     }
 }
 
+/// How much work a plant step spends away from contacts.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PlantSpeed {
+    /// Every step runs `solver_iterations` substeps of `pgs_iterations` sweeps: the model the
+    /// shipped figures come from.
+    #[default]
+    Reference,
+    /// Steps with no contact point within 1 cm run one substep (of more sweeps), about 1.5x
+    /// faster; steps near a contact run as [`PlantSpeed::Reference`] does. Free motion is
+    /// integrated more coarsely: the shipped scenarios' judged position RMS moves by up to
+    /// about 0.3 mm (1.2 mm where latency jitter is injected) and their max by up to 1.6 mm
+    /// (4.6 mm), with the same pairs in contact (`lynx-hil bench --agreement`). For quick
+    /// exploration, not for the judged figures.
+    Fast,
+}
+
 /// Everything needed to build a [`crate::Plant`].
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct PlantConfig {
@@ -211,6 +228,9 @@ pub struct PlantConfig {
     /// the coupled servo motors for a fraction of a substep's cost.
     #[serde(default = "default_pgs_iterations")]
     pub pgs_iterations: usize,
+    /// Whether free motion takes the cheaper step (default: no).
+    #[serde(default)]
+    pub speed: PlantSpeed,
 }
 
 /// Two sweeps converge the coupled shoulder and elbow motors within two substeps as well as
@@ -246,6 +266,7 @@ impl Default for PlantConfig {
             gravity: [0.0, 0.0, -9.81],
             solver_iterations: 2,
             pgs_iterations: default_pgs_iterations(),
+            speed: PlantSpeed::default(),
         }
     }
 }

@@ -19,7 +19,8 @@ pub mod servo;
 pub use arm::Arm;
 pub use arm_model::ArmModel;
 pub use config::{
-    CHANNELS, JOINTS, Obstacle, PhysicalCalibration, PlantConfig, ServoModel, Shape, Table,
+    CHANNELS, JOINTS, Obstacle, PhysicalCalibration, PlantConfig, PlantSpeed, ServoModel, Shape,
+    Table,
 };
 pub use error::{PlantError, PulseError};
 pub use geometry::{ArmGeometry, LinkGeometry, LinkShape};

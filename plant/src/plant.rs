@@ -8,7 +8,7 @@ use rapier3d::prelude::*;
 use rapier3d_urdf::{UrdfLoaderOptions, UrdfMultibodyOptions, UrdfRobot, urdf_rs};
 use serde::{Deserialize, Serialize};
 
-use crate::config::{CHANNELS, JOINTS, PlantConfig, Shape};
+use crate::config::{CHANNELS, JOINTS, PlantConfig, PlantSpeed, Shape};
 use crate::error::{PlantError, PulseError};
 use crate::kinematics::{ARM_JOINTS, BASE_LINK, Chain, FINGER_JOINTS, TOOL_LINK};
 use crate::pose::Pose;
@@ -20,6 +20,17 @@ pub const DT: f64 = 1e-3;
 const DOFS: usize = JOINTS + 2;
 /// Pulse range of a hobby servo input (us); the SSC-32 clamps to the same.
 const PULSE_RANGE: [f64; 2] = [500.0, 2500.0];
+
+/// Substeps, Gauss-Seidel sweeps and stabilization sweeps of a [`PlantSpeed::Fast`] step
+/// with no contact near. Nearly all of a step's time is the multibody's mass matrix and its
+/// factorisation, rebuilt every substep: one substep halves that. Four sweeps come closest
+/// to the reference's two substeps of two (two sweeps: up to 6.4 mm apart in a scenario's
+/// max, eight: slower for no gain over four in most scenarios).
+const FREE_STEP: (usize, usize, usize) = (1, 4, 1);
+/// A contact point closer than this (m) after a step makes the next one a full step: at
+/// the arm's top tip speed (about 1.5 m/s) it is several steps of approach, so a contact
+/// is never met by a one-substep step.
+const NEAR_CONTACT: f32 = 0.01;
 
 /// Joint limits read from the URDF.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -189,6 +200,13 @@ pub struct Plant {
     torques: [f64; DOFS],
     steps: u64,
     finite: bool,
+    speed: PlantSpeed,
+    /// Substeps, sweeps and stabilization sweeps of a full step (the configuration's).
+    full_step: (usize, usize, usize),
+    /// Whether the last step left a contact point within [`NEAR_CONTACT`].
+    contact_near: bool,
+    /// Steps run as full steps.
+    full_steps: u64,
     chain: Chain,
     limits: Limits,
     base_in_world: Pose,
@@ -628,6 +646,12 @@ impl Plant {
             torques: [0.0; DOFS],
             steps: 0,
             finite: true,
+            speed: config.speed,
+            // One stabilization sweep per substep: rapier's default, which the reference kept.
+            full_step: (config.solver_iterations, config.pgs_iterations, 1),
+            // No narrow phase has run yet: the first step cannot know, so it is a full one.
+            contact_near: true,
+            full_steps: 0,
             chain,
             limits,
             base_in_world,
@@ -729,8 +753,20 @@ impl Plant {
                 }
             }
         }
+        let full = self.speed == PlantSpeed::Reference || self.contact_near;
+        let (substeps, sweeps, stabilization) = if full {
+            self.full_steps += 1;
+            self.full_step
+        } else {
+            FREE_STEP
+        };
+        let ip = &mut self.world.integration_parameters;
+        ip.num_solver_iterations = substeps;
+        ip.num_internal_pgs_iterations = sweeps;
+        ip.num_internal_stabilization_iterations = stabilization;
         self.world.step();
         self.steps += 1;
+        self.contact_near = self.contact_within(NEAR_CONTACT);
         let after = self.read_coords();
         let gen_vel = self.read_generalized_velocities();
         for i in 0..DOFS {
@@ -751,6 +787,22 @@ impl Plant {
         self.coords = after;
         self.drives = drives;
         self.finite = self.finite && self.check_finite();
+    }
+
+    /// Whether the narrow phase holds a contact point (speculative or touching) between two
+    /// colliders closer than `margin` (m). It only makes points for pairs within rapier's
+    /// prediction distance (2 cm), so a wider margin counts as that.
+    fn contact_within(&self, margin: f32) -> bool {
+        self.world.narrow_phase.contact_pairs().any(|cp| {
+            cp.manifolds()
+                .iter()
+                .any(|m| m.points.iter().any(|p| p.dist < margin))
+        })
+    }
+
+    /// How many steps so far ran the configuration's full substeps.
+    pub fn full_steps(&self) -> u64 {
+        self.full_steps
     }
 
     fn read_coords(&self) -> [f64; DOFS] {

@@ -223,6 +223,9 @@ impl Scenario {
         if let Some(n) = self.plant.solver_iterations {
             c.solver_iterations = n;
         }
+        if let Some(speed) = self.plant.speed {
+            c.speed = speed;
+        }
         for (i, e) in self.plant.calibration_error_deg.iter().enumerate() {
             // The servo's physical zero moves by e degrees: its pulse at zero angle shifts.
             if let (Some(z), Some(r)) = (

@@ -245,6 +245,9 @@ pub struct PlantSettings {
     pub physics: bool,
     /// Velocity-loop gain of the arm's servos (1/s), if not the plant's default.
     pub servo_gain: Option<f64>,
+    /// How the plant spends its work per step, if not its default (`reference`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub speed: Option<lynx_plant::PlantSpeed>,
 }
 
 impl Default for PlantSettings {
@@ -255,6 +258,7 @@ impl Default for PlantSettings {
             solver_iterations: None,
             physics: true,
             servo_gain: None,
+            speed: None,
         }
     }
 }

@@ -4,7 +4,10 @@
 //!
 //! Wall times are the best of N runs (the least disturbed by other work on the machine).
 //! The loop's includes building the plant; the plant's own rate counts its steps only, and
-//! the build is shown beside it.
+//! the build is shown beside it. The plant alone is timed under both of its speeds
+//! ([`PlantSpeed::Reference`], the default, and [`PlantSpeed::Fast`]), so the gain of the
+//! fast step is read in the same run; `--agreement` instead runs every shipped physics
+//! scenario under both and shows how far its figures move.
 
 use std::fmt::Write as _;
 use std::path::PathBuf;
@@ -13,7 +16,7 @@ use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
-use lynx_plant::{DT, Plant};
+use lynx_plant::{DT, Plant, PlantSpeed};
 use serde::Serialize;
 
 use crate::bench::choice::{FirmwareArgs, FirmwareChoice};
@@ -35,6 +38,15 @@ pub struct BenchArgs {
     /// JSON lines (one per scenario, then one for the totals) instead of the table.
     #[arg(long)]
     pub json: bool,
+    /// The plant speed of the whole loop's runs: `reference` (the plant's default: the full
+    /// substeps every step) or `fast`, to compare the loop's factor.
+    #[arg(long, value_parser = parse_speed)]
+    pub speed: Option<PlantSpeed>,
+    /// Instead of timing: runs every shipped physics scenario (or those named) under both
+    /// plant speeds and prints each one's position RMS and max and contacts under both, with
+    /// the differences.
+    #[arg(long)]
+    pub agreement: bool,
     #[command(flatten)]
     pub firmware: FirmwareArgs,
 }
@@ -56,6 +68,12 @@ pub struct BenchRow {
     pub plant_step_s: f64,
     /// sim_s / plant_step_s: the plant's own real-time factor.
     pub plant_factor: f64,
+    /// Best wall time of one plant step at its default speed, [`PlantSpeed::Reference`] (us).
+    pub plant_us_per_step: f64,
+    /// Best wall time of one plant step at [`PlantSpeed::Fast`] (us).
+    pub fast_us_per_step: f64,
+    /// plant_us_per_step / fast_us_per_step.
+    pub fast_speedup: f64,
     /// Whether every run met the scenario's expected outcome.
     pub passed: bool,
 }
@@ -94,10 +112,19 @@ pub fn default_scenarios() -> Result<Vec<PathBuf>> {
     Ok(out)
 }
 
-/// Builds the plant of `scenario` and steps it for `sim_s` holding the start pulses;
-/// returns the wall times (s) of the build and of the steps.
-pub fn time_plant(scenario: &Scenario, sim_s: f64) -> Result<(f64, f64)> {
-    let config = scenario.plant_config();
+fn parse_speed(s: &str) -> Result<PlantSpeed> {
+    match s {
+        "fast" => Ok(PlantSpeed::Fast),
+        "reference" => Ok(PlantSpeed::Reference),
+        other => bail!("--speed `{other}`: expected `fast` or `reference`"),
+    }
+}
+
+/// Builds the plant of `scenario` at `speed` and steps it for `sim_s` holding the start
+/// pulses; returns the wall times (s) of the build and of the steps.
+pub fn time_plant(scenario: &Scenario, sim_s: f64, speed: PlantSpeed) -> Result<(f64, f64)> {
+    let mut config = scenario.plant_config();
+    config.speed = speed;
     let mut pulses = [0.0; 6];
     for (i, p) in pulses.iter_mut().enumerate().take(5) {
         *p = config
@@ -147,12 +174,16 @@ pub fn bench_scenario(
     if sim <= 0.0 || !sim.is_finite() {
         bail!("scenario {} simulated no time", scenario.name);
     }
-    let (mut build, mut steps) = (f64::INFINITY, f64::INFINITY);
+    let (mut build, mut steps, mut fast) = (f64::INFINITY, f64::INFINITY, f64::INFINITY);
     for _ in 0..repeat {
-        let (b, s) = time_plant(scenario, sim)?;
+        // Interleaved, so that both speeds see the same spells of load on the machine.
+        let (b, s) = time_plant(scenario, sim, PlantSpeed::Reference)?;
         build = build.min(b);
         steps = steps.min(s);
+        let (_, f) = time_plant(scenario, sim, PlantSpeed::Fast)?;
+        fast = fast.min(f);
     }
+    let per_step = |s: f64| s / (sim / DT).round() * 1e6;
     Ok(BenchRow {
         scenario: scenario.name.clone(),
         sim_s: sim,
@@ -161,6 +192,9 @@ pub fn bench_scenario(
         plant_build_s: build,
         plant_step_s: steps,
         plant_factor: sim / steps,
+        plant_us_per_step: per_step(steps),
+        fast_us_per_step: per_step(fast),
+        fast_speedup: steps / fast,
         passed,
     })
 }
@@ -185,22 +219,32 @@ pub fn totals(rows: &[BenchRow]) -> Result<BenchTotals> {
     })
 }
 
+/// Width of a table's scenario column: the longest name, or the heading's.
+pub fn scenario_width<'a>(names: impl Iterator<Item = &'a str>) -> usize {
+    names.map(str::len).max().unwrap_or(0).max("scenario".len())
+}
+
 /// The table and its footer.
 pub fn table(rows: &[BenchRow], t: &BenchTotals, repeat: u32) -> String {
-    let width = rows
-        .iter()
-        .map(|r| r.scenario.len())
-        .max()
-        .unwrap_or(0)
-        .max("scenario".len());
+    let width = scenario_width(rows.iter().map(|r| r.scenario.as_str()));
     let mut s = format!(
-        "{:<width$} {:>7} {:>8} {:>8} {:>9} {:>9} {:>8} {:>6}\n",
-        "scenario", "sim_s", "wall_s", "factor", "build_s", "plant_s", "plant_x", "passed"
+        "{:<width$} {:>7} {:>8} {:>8} {:>9} {:>9} {:>8} {:>7} {:>7} {:>7} {:>6}\n",
+        "scenario",
+        "sim_s",
+        "wall_s",
+        "factor",
+        "build_s",
+        "plant_s",
+        "plant_x",
+        "us_step",
+        "fast_us",
+        "speedup",
+        "passed"
     );
     for r in rows {
         let _ = writeln!(
             s,
-            "{:<width$} {:>7.2} {:>8.3} {:>8.1} {:>9.4} {:>9.3} {:>8.1} {:>6}",
+            "{:<width$} {:>7.2} {:>8.3} {:>8.1} {:>9.4} {:>9.3} {:>8.1} {:>7.1} {:>7.1} {:>7.2} {:>6}",
             r.scenario,
             r.sim_s,
             r.wall_s,
@@ -208,12 +252,17 @@ pub fn table(rows: &[BenchRow], t: &BenchTotals, repeat: u32) -> String {
             r.plant_build_s,
             r.plant_step_s,
             r.plant_factor,
+            r.plant_us_per_step,
+            r.fast_us_per_step,
+            r.fast_speedup,
             if r.passed { "yes" } else { "no" }
         );
     }
     s.push_str(
         "(factor = sim_s / wall_s of the whole loop, plant build included; build_s: the plant's\n \
-         build; plant_s, plant_x: the plant alone stepped for sim_s on constant pulses)\n",
+         build; plant_s, plant_x: the plant alone stepped for sim_s on constant pulses;\n \
+         us_step, fast_us: one step of it at the reference (default) and the fast speed,\n \
+         speedup their ratio)\n",
     );
     let _ = writeln!(
         s,
@@ -234,6 +283,15 @@ pub fn table(rows: &[BenchRow], t: &BenchTotals, repeat: u32) -> String {
 /// Runs `lynx-hil bench`: the text to print and the exit code (non-zero only when a
 /// scenario could not run; timing never fails the command, the machine may be busy).
 pub fn run(args: &BenchArgs) -> Result<(String, ExitCode)> {
+    if args.agreement {
+        let files = if args.scenarios.is_empty() {
+            crate::tools::plant_speed::physics_scenarios()?
+        } else {
+            crate::suite::resolve(&args.scenarios)?
+        };
+        let rows = crate::tools::plant_speed::compare(&files)?;
+        return Ok((crate::tools::plant_speed::table(&rows), ExitCode::SUCCESS));
+    }
     let files = if args.scenarios.is_empty() {
         default_scenarios()?
     } else {
@@ -242,7 +300,10 @@ pub fn run(args: &BenchArgs) -> Result<(String, ExitCode)> {
     let firmware = args.firmware.choice()?;
     let mut rows = Vec::new();
     for f in &files {
-        let s = Scenario::load(f)?;
+        let mut s = Scenario::load(f)?;
+        if args.speed.is_some() {
+            s.plant.speed = args.speed;
+        }
         rows.push(
             bench_scenario(&s, args.repeat, &firmware)
                 .with_context(|| format!("timing {} ({})", s.name, firmware.name()))?,
@@ -270,9 +331,13 @@ pub fn run(args: &BenchArgs) -> Result<(String, ExitCode)> {
         s
     } else {
         format!(
-            "{}firmware: {}\n",
+            "{}firmware: {}; loop's plant speed: {}\n",
             table(&rows, &t, args.repeat),
-            firmware.name()
+            firmware.name(),
+            match args.speed.unwrap_or_default() {
+                PlantSpeed::Fast => "fast",
+                PlantSpeed::Reference => "reference",
+            }
         )
     };
     Ok((text, ExitCode::SUCCESS))

@@ -1,0 +1,55 @@
+//! The plant's fast speed against its reference over every shipped physics scenario: the
+//! same pairs touch, the judged position RMS and max stay within the bounds the plant's
+//! documentation of `PlantSpeed::Fast` gives, and a fast run repeats itself exactly.
+
+use lynx_hil::scenario::Scenario;
+use lynx_hil::tools::plant_speed::{compare, figures, physics_scenarios, table};
+use lynx_plant::PlantSpeed;
+
+/// The scenario whose injected latency jitter makes it the most sensitive to the plant.
+const JITTERY: &str = "fault_latency_jitter";
+/// |delta RMS|, |delta max| (m) allowed elsewhere and in [`JITTERY`].
+const BOUNDS: [(f64, f64); 2] = [(0.35e-3, 1.6e-3), (1.3e-3, 4.7e-3)];
+
+#[test]
+fn fast_plant_agrees_with_the_reference_in_every_shipped_scenario() {
+    let files = physics_scenarios().expect("shipped scenarios");
+    assert!(files.len() > 20, "only {} physics scenarios", files.len());
+    let rows = compare(&files).expect("runs");
+    println!("{}", table(&rows));
+    for r in &rows {
+        assert!(
+            r.same_contacts(),
+            "{}: contacts {:?} (reference) vs {:?} (fast)",
+            r.scenario,
+            r.reference.contacts,
+            r.fast.contacts
+        );
+        let (rms, max) = BOUNDS[usize::from(r.scenario == JITTERY)];
+        assert!(
+            r.rms_delta() <= rms && r.max_delta() <= max,
+            "{}: |delta RMS| {:.4} mm (bound {:.2}), |delta max| {:.4} mm (bound {:.2})",
+            r.scenario,
+            r.rms_delta() * 1e3,
+            rms * 1e3,
+            r.max_delta() * 1e3,
+            max * 1e3
+        );
+    }
+    let touching = rows.iter().filter(|r| !r.fast.contacts.is_empty()).count();
+    assert!(touching >= 4, "only {touching} scenarios touch anything");
+}
+
+#[test]
+fn fast_plant_repeats_itself() {
+    for name in [
+        "beyond_table_cut_unknown_table",
+        "seed_4_5_2_circle_resolved_rate",
+    ] {
+        let files = lynx_hil::suite::resolve(&[name.into()]).expect("scenario");
+        let s = Scenario::load(&files[0]).expect("load");
+        let a = figures(&s, PlantSpeed::Fast).expect("first run");
+        let b = figures(&s, PlantSpeed::Fast).expect("second run");
+        assert_eq!(a, b, "{name}");
+    }
+}

@@ -27,9 +27,9 @@ const PULSE_RANGE: [f64; 2] = [500.0, 2500.0];
 /// to the reference's two substeps of two (two sweeps: up to 6.4 mm apart in a scenario's
 /// max, eight: slower for no gain over four in most scenarios).
 const FREE_STEP: (usize, usize, usize) = (1, 4, 1);
-/// A contact point closer than this (m) after a step makes the next one a full step: at
-/// the arm's top tip speed (about 1.5 m/s) it is several steps of approach, so a contact
-/// is never met by a one-substep step.
+/// A contact point closer than this (m) after a step makes the next one a full step: with
+/// every joint at its URDF speed limit no point of the arm moves faster than about 2.5 m/s,
+/// 2.5 mm a step, so 1 cm is four steps of approach and a contact is met by a full step.
 const NEAR_CONTACT: f32 = 0.01;
 
 /// Joint limits read from the URDF.

@@ -10,7 +10,7 @@ use lynx_hil::bench::choice::FirmwareArgs;
 #[cfg(unix)]
 use lynx_hil::tools::virtual_ssc32;
 use lynx_hil::tools::{calibrate, drive, kin, realtime, size};
-use lynx_hil::{scenario, suite};
+use lynx_hil::{scenario, suite, sweep};
 
 /// Lynx arm firmware, tested in the loop against a physics plant.
 ///
@@ -48,6 +48,14 @@ enum Command {
     Drive(drive::DriveArgs),
     /// Jog one channel of the SSC-32U from the keyboard to find its zero pulse.
     Calibrate(calibrate::CalibrateArgs),
+    /// Monte Carlo and parameter studies over one scenario, on every core.
+    ///
+    /// `lynx-hil sweep SWEEP.toml` runs the study (or `--shard I/N` of it) and writes
+    /// results.csv, results.arrow (with the `arrow` feature), every sample's scenario under
+    /// samples/ and index.html; `lynx-hil sweep merge OUT DIR...` joins shards. Samples that
+    /// miss their expected outcome are results, not errors: the exit code is non-zero only
+    /// when the sweep itself could not run. See docs/sweeps.md.
+    Sweep(SweepArgs),
     /// The virtual SSC-32U on a pseudo-terminal; prints its device path.
     #[cfg(unix)]
     VirtualSsc32(virtual_ssc32::VirtualSsc32Args),
@@ -65,6 +73,65 @@ struct RunArgs {
     /// Also write each run as a recording (`<out>/<scenario>/run.mcap` for `mcap`).
     #[arg(long, value_enum)]
     record: Option<lynx_hil::recording::RecordFormat>,
+}
+
+#[derive(Args)]
+#[command(args_conflicts_with_subcommands = true)]
+struct SweepArgs {
+    #[command(subcommand)]
+    command: Option<SweepCommand>,
+    /// The sweep file.
+    file: Option<PathBuf>,
+    /// Folder for the results (default: report/sweeps/<sweep file stem>).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Worker threads (default: every available core).
+    #[arg(long, value_parser = clap::value_parser!(u16).range(1..))]
+    jobs: Option<u16>,
+    /// Run only samples k with k % N == I, e.g. `--shard 0/4`.
+    #[arg(long, default_value = "0/1")]
+    shard: sweep::sample::Shard,
+}
+
+#[derive(Subcommand)]
+enum SweepCommand {
+    /// Join the results folders of a study's shards into OUT, as one unsharded run.
+    Merge {
+        /// The merged results folder.
+        out: PathBuf,
+        /// The shards' results folders.
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+    },
+}
+
+fn sweep(args: &SweepArgs) -> Result<ExitCode> {
+    if let Some(SweepCommand::Merge { out: dir, dirs }) = &args.command {
+        let merged = sweep::merge::merge(dir, dirs)?;
+        out(&format!(
+            "{} samples merged from {} folders\npage: {}\n",
+            merged.rows.len(),
+            dirs.len(),
+            merged.page.display()
+        ))?;
+        return Ok(ExitCode::SUCCESS);
+    }
+    let Some(file) = &args.file else {
+        anyhow::bail!("name a sweep file (`lynx-hil sweep SWEEP.toml`) or `merge`");
+    };
+    let stem = file.file_stem().and_then(|s| s.to_str()).unwrap_or("sweep");
+    let options = sweep::run::Options {
+        out: args
+            .out
+            .clone()
+            .unwrap_or_else(|| PathBuf::from("report/sweeps").join(stem)),
+        jobs: args.jobs.map(usize::from),
+        shard: args.shard,
+        progress: std::io::stderr().is_terminal(),
+    };
+    let swept = sweep::run::run(file, &options)?;
+    out(&swept.describe())?;
+    Ok(ExitCode::SUCCESS)
 }
 
 fn run(args: &RunArgs) -> Result<ExitCode> {
@@ -118,6 +185,7 @@ fn main() -> ExitCode {
         }),
         Some(Command::Run(args)) => run(args),
         Some(Command::List) => list(),
+        Some(Command::Sweep(args)) => sweep(args),
         Some(Command::Kin(args)) => kin::run(args),
         Some(Command::Bench(args)) => {
             realtime::run(args).and_then(|(text, code)| out(&text).map(|()| code))

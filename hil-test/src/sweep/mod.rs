@@ -1,0 +1,16 @@
+//! Sweeps: Monte Carlo and parameter studies over one scenario (`lynx-hil sweep`).
+//!
+//! A sweep file ([`mod@file`]) names a base scenario and the keys to vary; [`sample`] turns it
+//! into numbered samples with their own seeds, [`apply`] writes each sample's scenario,
+//! [`run`] runs them on every core, [`results`] keeps one row per sample, [`merge`] joins
+//! the shards of a study split across machines, and [`page`] draws the study's page. See
+//! `docs/sweeps.md`.
+
+pub mod apply;
+pub mod file;
+pub mod manifest;
+pub mod merge;
+pub mod page;
+pub mod results;
+pub mod run;
+pub mod sample;

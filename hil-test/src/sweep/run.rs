@@ -1,0 +1,185 @@
+//! Running a study (or one shard of it): every sample's scenario written to
+//! `<out>/samples/`, run on a local rayon pool through the library path (no per-sample
+//! report pages), then the results files and the study's page.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use indicatif::{ProgressBar, ProgressStyle};
+use rayon::prelude::*;
+
+use super::apply;
+use super::file::Study;
+use super::manifest::Manifest;
+use super::page;
+use super::results::{self, Row};
+use super::sample::{self, Shard};
+use crate::scenario::Scenario;
+use crate::suite;
+
+/// How to run a sweep.
+#[derive(Debug, Clone)]
+pub struct Options {
+    /// The results folder.
+    pub out: PathBuf,
+    /// Worker threads; `None` for every available core.
+    pub jobs: Option<usize>,
+    /// The slice of the study to run.
+    pub shard: Shard,
+    /// Whether to show a progress bar.
+    pub progress: bool,
+}
+
+/// What a sweep run produced.
+#[derive(Debug, Clone)]
+pub struct Swept {
+    /// The folder's manifest.
+    pub manifest: Manifest,
+    /// One row per sample run, by index.
+    pub rows: Vec<Row>,
+    /// The study's page.
+    pub page: PathBuf,
+    /// Threads used.
+    pub jobs: usize,
+    /// Wall time of running the samples (s), without writing the page.
+    pub run_time: f64,
+}
+
+impl Swept {
+    /// The lines printed at the end of a sweep.
+    pub fn describe(&self) -> String {
+        let passed = self.rows.iter().filter(|r| r.passed).count();
+        format!(
+            "{} samples of {} (shard {}) in {:.1} s on {} threads ({:.2} samples/s); {passed} \
+             met their expected outcome\npage: {}\n",
+            self.rows.len(),
+            self.manifest.total,
+            self.manifest.shard,
+            self.run_time,
+            self.jobs,
+            self.rows.len() as f64 / self.run_time.max(1e-9),
+            self.page.display()
+        )
+    }
+}
+
+/// A sample ready to run: its scenario text, already checked.
+struct Job {
+    sample: sample::Sample,
+    file: String,
+    text: String,
+}
+
+/// Runs the sweep in `sweep_file` as `options` say.
+pub fn run(sweep_file: &Path, options: &Options) -> Result<Swept> {
+    let study = Study::load(sweep_file)?;
+    let base = Scenario::load(&study.scenario)?;
+    let base_value = apply::base_value(&base)?;
+    let manifest = Manifest {
+        name: study.name.clone(),
+        scenario: base.name.clone(),
+        seed: study.seed,
+        total: sample::total(&study),
+        keys: study.parameters.iter().map(|p| p.key.clone()).collect(),
+        shard: options.shard.to_string(),
+    };
+    let out = &options.out;
+    std::fs::create_dir_all(out.join("samples"))
+        .with_context(|| format!("creating {}", out.join("samples").display()))?;
+    let jobs = sample::samples(&study, options.shard)?
+        .into_iter()
+        .map(|s| prepare(&manifest, &base_value, s, out))
+        .collect::<Result<Vec<Job>>>()?;
+    let threads = options
+        .jobs
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .context("starting the sweep's worker threads")?;
+    let bar = progress_bar(jobs.len(), options.progress);
+    let started = Instant::now();
+    let rows: Vec<Row> = pool.install(|| {
+        jobs.par_iter()
+            .map(|j| {
+                let row = run_job(j);
+                bar.inc(1);
+                row
+            })
+            .collect::<Result<_>>()
+    })?;
+    let run_time = started.elapsed().as_secs_f64();
+    bar.finish_and_clear();
+    manifest.write(out)?;
+    results::write_all(out, &manifest.keys, &rows)?;
+    let page = page::write(out, &manifest, &rows)?;
+    Ok(Swept {
+        manifest,
+        rows,
+        page,
+        jobs: threads,
+        run_time,
+    })
+}
+
+fn prepare(
+    manifest: &Manifest,
+    base: &toml::Value,
+    sample: sample::Sample,
+    out: &Path,
+) -> Result<Job> {
+    let file = manifest.sample_file(sample.index);
+    let name = Path::new(&file)
+        .file_stem()
+        .and_then(|s| s.to_str())
+        .unwrap_or("sample")
+        .to_string();
+    let pairs: Vec<(&str, &toml::Value)> = manifest
+        .keys
+        .iter()
+        .map(String::as_str)
+        .zip(&sample.values)
+        .collect();
+    let text = apply::sample_text(base, &name, &pairs)
+        .with_context(|| format!("sample {} (seed {})", sample.index, sample.seed))?;
+    let path = out.join(&file);
+    std::fs::write(&path, &text).with_context(|| format!("writing {}", path.display()))?;
+    Ok(Job { sample, file, text })
+}
+
+fn run_job(job: &Job) -> Result<Row> {
+    let name = Path::new(&job.file)
+        .file_stem()
+        .and_then(|s| s.to_str())
+        .unwrap_or("sample");
+    // The same loader as `lynx-hil run samples/NNNN.toml`: the rerun is this run.
+    let scenario =
+        Scenario::parse(name, &job.text).with_context(|| format!("sample {}", job.sample.index))?;
+    let summary = match suite::run_scenario(&scenario) {
+        Ok(record) => record.summary,
+        // A harness error is a failed sample with its reason, not a lost sweep.
+        Err(e) => suite::error_summary(&scenario, &format!("{e:#}")),
+    };
+    let values = job.sample.values.iter().map(|v| v.to_string()).collect();
+    Ok(Row::new(
+        job.sample.index,
+        job.sample.seed,
+        values,
+        job.file.clone(),
+        &summary,
+    ))
+}
+
+fn progress_bar(len: usize, show: bool) -> ProgressBar {
+    if !show {
+        return ProgressBar::hidden();
+    }
+    let bar = ProgressBar::new(len as u64);
+    if let Ok(style) =
+        ProgressStyle::with_template("{bar:30} {pos}/{len} samples, {elapsed} elapsed, ETA {eta}")
+    {
+        bar.set_style(style);
+    }
+    bar
+}

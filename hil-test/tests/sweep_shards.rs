@@ -44,10 +44,15 @@ fn dir(name: &str) -> PathBuf {
     d
 }
 
+/// The sweep file, written once (the tests run in parallel).
 fn sweep_file() -> PathBuf {
-    let f = dir("file").join("tiny.toml");
-    std::fs::write(&f, SWEEP).unwrap();
-    f
+    static FILE: OnceLock<PathBuf> = OnceLock::new();
+    FILE.get_or_init(|| {
+        let f = dir("file").join("tiny.toml");
+        std::fs::write(&f, SWEEP).unwrap();
+        f
+    })
+    .clone()
 }
 
 fn options(out: PathBuf, shard: Shard) -> Options {
@@ -140,4 +145,40 @@ fn a_sample_rerun_as_a_normal_scenario_gives_its_rows_figures_exactly() {
     let link = page.split("href=\"worst/").nth(1).unwrap();
     let link = &link[..link.find('"').unwrap()];
     assert!(whole_dir.join("worst").join(link).is_file(), "{link}");
+}
+
+/// results.arrow read back, without its wall-time column.
+#[cfg(feature = "arrow")]
+fn arrow_without_wall_time(path: &Path) -> arrow_array::RecordBatch {
+    let file = std::fs::File::open(path).unwrap();
+    let mut reader = arrow_ipc::reader::FileReader::try_new(file, None).unwrap();
+    let batch = reader.next().unwrap().unwrap();
+    assert!(reader.next().is_none());
+    let keep: Vec<usize> = (0..batch.num_columns())
+        .filter(|&i| batch.schema().field(i).name() != "wall_time_s")
+        .collect();
+    assert_eq!(keep.len() + 1, batch.num_columns());
+    batch.project(&keep).unwrap()
+}
+
+#[cfg(feature = "arrow")]
+#[test]
+fn the_merged_arrow_file_holds_the_unsharded_columns() {
+    let (whole_dir, swept) = whole();
+    let file = sweep_file();
+    let shards: Vec<PathBuf> = (0..2)
+        .map(|i| {
+            let out = dir(&format!("arrow_shard{i}"));
+            run(&file, &options(out.clone(), Shard { index: i, count: 2 })).unwrap();
+            out
+        })
+        .collect();
+    let merged_dir = dir("arrow_merged");
+    merge(&merged_dir, &shards).unwrap();
+    let whole = arrow_without_wall_time(&whole_dir.join("results.arrow"));
+    assert_eq!(whole.num_rows(), swept.rows.len());
+    assert_eq!(
+        arrow_without_wall_time(&merged_dir.join("results.arrow")),
+        whole
+    );
 }

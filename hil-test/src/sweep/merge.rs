@@ -32,6 +32,7 @@ pub fn merge(out: &Path, dirs: &[PathBuf]) -> Result<Merged> {
             out.display()
         );
     }
+    super::run::clear_previous(out)?;
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let mut manifest = Manifest::read(first)?;
     let mut rows = Vec::new();

@@ -88,7 +88,7 @@ pub fn write(out: &Path, manifest: &Manifest, rows: &[Row]) -> Result<PathBuf> {
         h,
         "<h2>The {WORST} worst samples</h2>\n<table><tr><th>sample</th><th>seed</th>{}\
          <th>outcome</th><th>position RMS (mm)</th><th>position max (mm)</th>\
-         <th>run again</th></tr>",
+         <th>scenario</th></tr>",
         manifest
             .keys
             .iter()
@@ -101,7 +101,7 @@ pub fn write(out: &Path, manifest: &Manifest, rows: &[Row]) -> Result<PathBuf> {
             h,
             "<tr><td><a href=\"worst/{stem}/{stem}/index.html\">{}</a></td><td>{}</td>{}\
              <td>{} (expected {})</td><td>{}</td><td>{}</td>\
-             <td><code>cargo run --release -- run {}</code></td></tr>",
+             <td><code>{}</code></td></tr>",
             r.index,
             r.seed,
             r.values
@@ -116,7 +116,9 @@ pub fn write(out: &Path, manifest: &Manifest, rows: &[Row]) -> Result<PathBuf> {
         );
     }
     h.push_str(
-        "</table>\n<p>The rerun commands are relative to this folder.</p>\n</body></html>\n",
+        "</table>\n<p>Each sample runs again alone, as any scenario, from the repository's \
+         root: <code>cargo run --release -- run DIR/samples/NNNN.toml</code>, DIR being this \
+         folder.</p>\n</body></html>\n",
     );
     let path = out.join("index.html");
     std::fs::write(&path, h).with_context(|| format!("writing {}", path.display()))?;

@@ -50,9 +50,20 @@ impl Swept {
     /// The lines printed at the end of a sweep.
     pub fn describe(&self) -> String {
         let passed = self.rows.iter().filter(|r| r.passed).count();
+        let dir = self.page.parent().unwrap_or(Path::new("."));
+        let worst: String = page::worst(&self.rows)
+            .iter()
+            .map(|r| {
+                format!(
+                    "  sample {}: cargo run --release -- run {}\n",
+                    r.index,
+                    dir.join(&r.scenario_file).display()
+                )
+            })
+            .collect();
         format!(
             "{} samples of {} (shard {}) in {:.1} s on {} threads ({:.2} samples/s); {passed} \
-             met their expected outcome\npage: {}\n",
+             met their expected outcome\npage: {}\nthe worst samples, each run again alone:\n{worst}",
             self.rows.len(),
             self.manifest.total,
             self.manifest.shard,
@@ -85,6 +96,7 @@ pub fn run(sweep_file: &Path, options: &Options) -> Result<Swept> {
         shard: options.shard.to_string(),
     };
     let out = &options.out;
+    clear_previous(out)?;
     std::fs::create_dir_all(out.join("samples"))
         .with_context(|| format!("creating {}", out.join("samples").display()))?;
     let jobs = sample::samples(&study, options.shard)?
@@ -121,6 +133,21 @@ pub fn run(sweep_file: &Path, options: &Options) -> Result<Swept> {
         jobs: threads,
         run_time,
     })
+}
+
+/// Removes what an earlier sweep left in `out` (its samples and worst runs), so that the
+/// folder holds this run's files only; a folder without a sweep's manifest is left alone.
+pub fn clear_previous(out: &Path) -> Result<()> {
+    if !out.join(super::manifest::FILE).is_file() {
+        return Ok(());
+    }
+    for sub in ["samples", "worst"] {
+        let d = out.join(sub);
+        if d.is_dir() {
+            std::fs::remove_dir_all(&d).with_context(|| format!("removing {}", d.display()))?;
+        }
+    }
+    Ok(())
 }
 
 fn prepare(

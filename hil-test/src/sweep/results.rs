@@ -12,7 +12,7 @@ use anyhow::{Context, Result, bail};
 use crate::record::Summary;
 
 /// The columns after the parameters, in order; `wall_time_s` is last.
-pub const COLUMNS: [&str; 16] = [
+pub const COLUMNS: [&str; 17] = [
     "expected",
     "actual",
     "passed",
@@ -23,6 +23,7 @@ pub const COLUMNS: [&str; 16] = [
     "limit_excursion_rad",
     "fault",
     "fault_detected_after_ticks",
+    "link_frames_dropped",
     "ticks_sent",
     "ticks_answered",
     "sim_time_s",
@@ -60,6 +61,8 @@ pub struct Row {
     pub fault: String,
     /// Ticks until an injected fault was detected.
     pub fault_detected_after_ticks: Option<f64>,
+    /// Frames from the firmware the host dropped as damaged (a noisy link's count).
+    pub link_frames_dropped: Option<f64>,
     /// Ticks sent.
     pub ticks_sent: u64,
     /// Status replies received.
@@ -97,6 +100,7 @@ impl Row {
             limit_excursion: s.limit_excursion,
             fault: s.fault.clone().unwrap_or_default(),
             fault_detected_after_ticks: s.metrics.get("fault_detected_after_ticks").copied(),
+            link_frames_dropped: s.metrics.get("link_frames_dropped_at_host").copied(),
             ticks_sent: s.ticks.0,
             ticks_answered: s.ticks.1,
             sim_time: s.sim_time,
@@ -122,6 +126,7 @@ impl Row {
             self.limit_excursion.to_string(),
             self.fault.clone(),
             opt(self.fault_detected_after_ticks),
+            opt(self.link_frames_dropped),
             self.ticks_sent.to_string(),
             self.ticks_answered.to_string(),
             self.sim_time.to_string(),
@@ -166,12 +171,13 @@ impl Row {
             limit_excursion: num(c + 7)?,
             fault: field(c + 8)?.to_string(),
             fault_detected_after_ticks: opt(c + 9)?,
-            ticks_sent: int(c + 10)?,
-            ticks_answered: int(c + 11)?,
-            sim_time: num(c + 12)?,
-            notes: field(c + 13)?.to_string(),
-            scenario_file: field(c + 14)?.to_string(),
-            wall_time: num(c + 15)?,
+            link_frames_dropped: opt(c + 10)?,
+            ticks_sent: int(c + 11)?,
+            ticks_answered: int(c + 12)?,
+            sim_time: num(c + 13)?,
+            notes: field(c + 14)?.to_string(),
+            scenario_file: field(c + 15)?.to_string(),
+            wall_time: num(c + 16)?,
         })
     }
 }
@@ -284,6 +290,7 @@ pub fn write_arrow(path: &Path, keys: &[String], rows: &[Row]) -> Result<()> {
         "fault_detected_after_ticks",
         f64s(&|r| r.fault_detected_after_ticks),
     );
+    push("link_frames_dropped", f64s(&|r| r.link_frames_dropped));
     push("ticks_sent", u64s(&|r| r.ticks_sent));
     push("ticks_answered", u64s(&|r| r.ticks_answered));
     push("sim_time_s", f64s(&|r| Some(r.sim_time)));

@@ -162,6 +162,11 @@ impl Study {
     }
 }
 
+/// The folder of the shipped sweeps.
+pub fn shipped_sweeps() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("sweeps")
+}
+
 /// A shipped name, else a path relative to the sweep file.
 fn resolve_scenario(scenario: &str, dir: &Path) -> Result<PathBuf> {
     let relative = dir.join(scenario);
@@ -310,6 +315,28 @@ mod tests {
             Source::Grid(vec![0.0.into(), 0.5.into(), 1.0.into()])
         );
         assert!(s.parameters[1].source.is_random());
+    }
+
+    #[test]
+    fn every_shipped_sweep_loads_and_every_sample_is_a_valid_scenario() {
+        use crate::scenario::{Scenario, list};
+        use crate::sweep::{apply, sample};
+        let files = list(&shipped_sweeps()).unwrap();
+        assert!(files.len() >= 6, "{files:?}");
+        for f in files {
+            let study = Study::load(&f).unwrap();
+            let base = apply::base_value(&Scenario::load(&study.scenario).unwrap()).unwrap();
+            for s in sample::samples(&study, sample::Shard::ALL).unwrap() {
+                let pairs: Vec<(&str, &toml::Value)> = study
+                    .parameters
+                    .iter()
+                    .map(|p| p.key.as_str())
+                    .zip(&s.values)
+                    .collect();
+                apply::sample_text(&base, "s", &pairs)
+                    .unwrap_or_else(|e| panic!("{}: {e:#}", f.display()));
+            }
+        }
     }
 
     #[test]

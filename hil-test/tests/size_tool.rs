@@ -5,7 +5,7 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-use object::write::{Object, Symbol, SymbolSection};
+use object::write::{Object, SectionId, Symbol, SymbolSection};
 use object::{Architecture, BinaryFormat, Endianness, SectionKind, SymbolFlags, SymbolKind};
 use object::{SymbolScope, write::StandardSegment};
 
@@ -49,19 +49,8 @@ fn write_elf(path: &Path, l: Layout, symbols: &[&str]) {
 /// As [`write_elf`], with extra initialised data sections (name, bytes).
 fn write_elf_with(path: &Path, l: Layout, symbols: &[&str], extra: &[(&str, u64)]) {
     let mut obj = Object::new(BinaryFormat::Elf, Architecture::Arm, Endianness::Little);
-    let mut section = |name: &str, kind: SectionKind, size: u64| {
-        let id = obj.add_section(
-            obj.segment_name(StandardSegment::Data).to_vec(),
-            name.as_bytes().to_vec(),
-            kind,
-        );
-        if kind == SectionKind::UninitializedData {
-            obj.append_section_bss(id, size, 4);
-        } else {
-            obj.append_section_data(id, &vec![0xa5; size as usize], 4);
-        }
-        id
-    };
+    let mut section =
+        |name: &str, kind: SectionKind, size: u64| add_section(&mut obj, name, kind, size);
     let _ = section(".vector_table", SectionKind::ReadOnlyData, l.vector_table);
     let text = section(".text", SectionKind::Text, l.text);
     let _ = section(".rodata", SectionKind::ReadOnlyData, l.rodata);
@@ -84,6 +73,21 @@ fn write_elf_with(path: &Path, l: Layout, symbols: &[&str], extra: &[(&str, u64)
         });
     }
     std::fs::write(path, obj.write().expect("ELF written")).expect("ELF file");
+}
+
+/// Adds a section of `size` bytes (filled, or zero-initialised for `.bss`-like kinds).
+fn add_section(obj: &mut Object<'_>, name: &str, kind: SectionKind, size: u64) -> SectionId {
+    let id = obj.add_section(
+        obj.segment_name(StandardSegment::Data).to_vec(),
+        name.as_bytes().to_vec(),
+        kind,
+    );
+    if kind == SectionKind::UninitializedData {
+        obj.append_section_bss(id, size, 4);
+    } else {
+        obj.append_section_data(id, &vec![0xa5; size as usize], 4);
+    }
+    id
 }
 
 fn size(args: &[&str]) -> Output {
@@ -548,5 +552,205 @@ fn bench_json_lines_carry_the_same_figures_and_the_totals() {
     assert_eq!(
         total["target_met"].as_bool(),
         Some(num(row, "factor") >= 30.0)
+    );
+}
+
+/// A sized symbol of a breakdown test image: section, name, offset, size, function or data.
+struct Sym(&'static str, &'static str, u64, u64, SymbolKind);
+
+/// Writes a 32-bit ARM ELF with the sections of `l` and the given sized symbols.
+fn write_elf_symbols(path: &Path, l: Layout, symbols: &[Sym]) {
+    let mut obj = Object::new(BinaryFormat::Elf, Architecture::Arm, Endianness::Little);
+    let mut ids = Vec::new();
+    for (name, kind, size) in [
+        (".vector_table", SectionKind::ReadOnlyData, l.vector_table),
+        (".text", SectionKind::Text, l.text),
+        (".rodata", SectionKind::ReadOnlyData, l.rodata),
+        (".data", SectionKind::Data, l.data),
+        (".bss", SectionKind::UninitializedData, l.bss),
+    ] {
+        ids.push((name, add_section(&mut obj, name, kind, size)));
+    }
+    for Sym(section, name, at, size, kind) in symbols {
+        let id = ids.iter().find(|(n, _)| n == section).expect("section").1;
+        // Thumb functions carry bit 0 in their address, as the linker writes them.
+        let value = if *kind == SymbolKind::Text {
+            at | 1
+        } else {
+            *at
+        };
+        obj.add_symbol(Symbol {
+            name: name.as_bytes().to_vec(),
+            value,
+            size: *size,
+            kind: *kind,
+            scope: SymbolScope::Linkage,
+            weak: false,
+            section: SymbolSection::Section(id),
+            flags: SymbolFlags::None,
+        });
+    }
+    std::fs::write(path, obj.write().expect("ELF written")).expect("ELF file");
+}
+
+/// The rows (first cell without backticks, bytes, share) of the markdown table under the
+/// line that ends with `heading`.
+fn markdown_rows(out: &str, heading: &str) -> Vec<(String, u64, String)> {
+    let mut lines = out.lines().skip_while(|l| !l.ends_with(heading));
+    assert!(lines.next().is_some(), "no `{heading}` in:\n{out}");
+    lines
+        .skip_while(|l| !l.starts_with('|'))
+        .take_while(|l| l.starts_with('|'))
+        .skip(2)
+        .map(|l| {
+            let cells: Vec<&str> = l.trim_matches('|').split(" | ").map(str::trim).collect();
+            assert_eq!(cells.len(), 3, "{l}");
+            (
+                cells[0].trim_matches('`').to_string(),
+                cells[1].parse().expect("bytes"),
+                cells[2].to_string(),
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn breakdown_groups_flash_by_crate_and_module_and_adds_up_to_the_flash_figure() {
+    let d = dir("breakdown");
+    let elf = d.join("board.elf");
+    let l = Layout {
+        vector_table: 64,
+        text: 1_000,
+        rodata: 200,
+        data: 16,
+        bss: 32,
+        uninit: 0,
+    };
+    use SymbolKind::{Data, Text};
+    write_elf_symbols(
+        &elf,
+        l,
+        &[
+            // Legacy `lynx::ik::solve`.
+            Sym(
+                ".text",
+                "_ZN4lynx2ik5solve17h0123456789abcdefE",
+                0,
+                300,
+                Text,
+            ),
+            // v0 `lynx::ik::jacobian`.
+            Sym(".text", "_RNvNtCs123_4lynx2ik8jacobian", 300, 150, Text),
+            // v0 `<lynx::Fx as core::ops::Mul>::mul`: the implementing type's crate.
+            Sym(
+                ".text",
+                "_RNvXCs123_4lynxNtCs123_4lynx2FxNtNtCs456_4core3ops3Mul3mul",
+                450,
+                100,
+                Text,
+            ),
+            // Legacy `core::fmt::write` and `core::panicking::panic`.
+            Sym(
+                ".text",
+                "_ZN4core3fmt5write17h0123456789abcdefE",
+                560,
+                200,
+                Text,
+            ),
+            // Ends where `.text` does: a Thumb address read as is would lose its last byte.
+            Sym(
+                ".text",
+                "_ZN4core9panicking5panic17h0123456789abcdefE",
+                950,
+                50,
+                Text,
+            ),
+            // A compiler-builtins helper and its alias: counted once.
+            Sym(".text", "__aeabi_uidiv", 820, 40, Text),
+            Sym(".text", "__udivsi3", 820, 40, Text),
+            // Read-only data of `lynx::ik`.
+            Sym(
+                ".rodata",
+                "_ZN4lynx2ik5TABLE17h0123456789abcdefE",
+                0,
+                120,
+                Data,
+            ),
+            // RAM only: not flash.
+            Sym(".bss", "_ZN4lynx5STATE17h0123456789abcdefE", 0, 32, Data),
+        ],
+    );
+    let o = size(&[p(&elf), "--breakdown", "--top", "5"]);
+    let out = stdout(&o);
+    assert!(
+        o.status.success(),
+        "{out}{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let flash = row(&out, "board")[6];
+    assert_eq!(flash, 64 + 1_000 + 200 + 16);
+    let crates = markdown_rows(&out, "by crate");
+    let names: Vec<(&str, u64)> = crates.iter().map(|(n, b, _)| (n.as_str(), *b)).collect();
+    let attributed = 300 + 150 + 100 + 120 + 200 + 50 + 40;
+    assert_eq!(
+        names,
+        [
+            ("lynx", 300 + 150 + 100 + 120),
+            ("core", 200 + 50),
+            ("compiler_builtins", 40),
+            ("unattributed", flash - attributed),
+            ("total", flash),
+        ],
+        "{out}"
+    );
+    assert_eq!(crates[0].2, "52.3 %", "{out}");
+    let groups: u64 = crates[..crates.len() - 1].iter().map(|r| r.1).sum();
+    assert_eq!(
+        groups, flash,
+        "crates and unattributed add up to the flash figure"
+    );
+    let modules = markdown_rows(&out, "by module");
+    let names: Vec<(&str, u64)> = modules.iter().map(|(n, b, _)| (n.as_str(), *b)).collect();
+    assert_eq!(
+        names,
+        [
+            ("lynx::ik", 300 + 150 + 120),
+            ("core::fmt", 200),
+            ("lynx", 100),
+            ("core::panicking", 50),
+            ("compiler_builtins", 40),
+            ("unattributed", flash - attributed),
+            ("total", flash),
+        ],
+        "{out}"
+    );
+    let groups: u64 = modules[..modules.len() - 1].iter().map(|r| r.1).sum();
+    assert_eq!(groups, flash);
+    let top = markdown_rows(&out, "the 5 largest functions");
+    let names: Vec<(&str, u64)> = top.iter().map(|(n, b, _)| (n.as_str(), *b)).collect();
+    assert_eq!(
+        names,
+        [
+            ("lynx::ik::solve", 300),
+            ("core::fmt::write", 200),
+            ("lynx::ik::jacobian", 150),
+            ("<lynx::Fx as core::ops::Mul>::mul", 100),
+            ("core::panicking::panic", 50),
+        ],
+        "{out}"
+    );
+}
+
+#[test]
+fn top_needs_breakdown() {
+    let d = dir("top_alone");
+    let elf = d.join("board.elf");
+    write_elf(&elf, SMALL, &["main"]);
+    let o = size(&[p(&elf), "--top", "5"]);
+    assert!(!o.status.success());
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("--breakdown"),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
     );
 }

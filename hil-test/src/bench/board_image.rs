@@ -159,9 +159,9 @@ pub fn image_name(path: &Path) -> String {
     }
 }
 
-/// Reads the section sizes and soft-double symbols of one ELF file.
-pub fn read_image(path: &Path) -> Result<Image, ReadError> {
-    let bytes = std::fs::read(path).map_err(|source| {
+/// The bytes of the ELF file at `path`.
+pub fn read_elf_bytes(path: &Path) -> Result<Vec<u8>, ReadError> {
+    std::fs::read(path).map_err(|source| {
         if source.kind() == std::io::ErrorKind::NotFound {
             ReadError::Missing {
                 path: path.to_path_buf(),
@@ -172,15 +172,36 @@ pub fn read_image(path: &Path) -> Result<Image, ReadError> {
                 source,
             }
         }
-    })?;
+    })
+}
+
+/// `bytes` (read from `path`) parsed as an ELF object.
+pub fn parse_elf<'a>(path: &Path, bytes: &'a [u8]) -> Result<object::File<'a>, ReadError> {
     let not_elf = |reason: String| ReadError::NotElf {
         path: path.to_path_buf(),
         reason,
     };
-    let file = object::File::parse(bytes.as_slice()).map_err(|e| not_elf(e.to_string()))?;
+    let file = object::File::parse(bytes).map_err(|e| not_elf(e.to_string()))?;
     if file.format() != object::BinaryFormat::Elf {
         return Err(not_elf(format!("format {:?}", file.format())));
     }
+    Ok(file)
+}
+
+/// The sections [`Sections::flash`] counts, by name.
+pub const FLASH_SECTIONS: &[&str] = &[
+    ".vector_table",
+    ".text",
+    ".rodata",
+    ".data",
+    ".gnu.sgstubs",
+    ".boot2",
+];
+
+/// Reads the section sizes and soft-double symbols of one ELF file.
+pub fn read_image(path: &Path) -> Result<Image, ReadError> {
+    let bytes = read_elf_bytes(path)?;
+    let file = parse_elf(path, &bytes)?;
     let mut s = Sections::default();
     let mut uncounted = Vec::new();
     for section in file.sections() {

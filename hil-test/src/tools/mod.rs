@@ -1,11 +1,13 @@
 //! Tools of the command line beside the harness: the firmware's kinematics on demand
-//! ([`kin`]), firmware image sizes against budgets ([`size`]), the loop's real-time factor
+//! ([`kin`]), firmware image sizes against budgets ([`size`]) and where their flash goes
+//! ([`flash_breakdown`]), the loop's real-time factor
 //! ([`realtime`]) and the agreement of the plant's two speeds ([`plant_speed`]), a real arm driven over a serial port ([`drive`]), one of its channels
 //! jogged to find its zero ([`calibrate`]) and the virtual board on a pseudo-terminal to
 //! try them against ([`virtual_ssc32`]).
 
 pub mod calibrate;
 pub mod drive;
+pub mod flash_breakdown;
 pub mod kin;
 pub mod plant_speed;
 pub mod realtime;

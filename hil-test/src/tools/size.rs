@@ -1,6 +1,7 @@
 //! `lynx-hil size`: section sizes of firmware images (ELF files linked with cortex-m-rt's
 //! `link.x`), checked against the flash and RAM budgets, a committed size snapshot and the
-//! rule that the Cortex-M4F image links no soft-double helpers.
+//! rule that the Cortex-M4F image links no soft-double helpers; with `--breakdown`, where each
+//! image's flash goes ([`super::flash_breakdown`]).
 //!
 //! Flash holds `.vector_table + .text + .rodata + .data` (`.data` is copied from flash at
 //! start-up); static RAM is `.data + .bss + .uninit`, to which a measured stack high-water
@@ -17,6 +18,8 @@ use std::process::ExitCode;
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use serde::{Deserialize, Serialize};
+
+use super::flash_breakdown::{DEFAULT_TOP_FUNCTIONS, breakdown, tables};
 
 /// Default growth margin of a snapshot comparison (percent).
 pub const DEFAULT_MARGIN_PERCENT: f64 = 2.0;
@@ -53,6 +56,13 @@ pub struct SizeArgs {
     /// for CI while an image is over a budget it is meant to reach.
     #[arg(long)]
     pub warn_budgets: bool,
+    /// Also list each image's flash by crate, by module and its largest functions, from
+    /// the symbol table.
+    #[arg(long)]
+    pub breakdown: bool,
+    /// How many of the largest functions `--breakdown` lists.
+    #[arg(long, value_name = "N", requires = "breakdown", default_value_t = DEFAULT_TOP_FUNCTIONS)]
+    pub top: usize,
 }
 
 // The image reading lives with the bench (the QEMU port reports from it too).
@@ -431,6 +441,11 @@ pub fn run(args: &SizeArgs) -> Result<(String, ExitCode)> {
         );
     }
     let mut text = report.text;
+    if args.breakdown {
+        for i in &images {
+            text.push_str(&tables(&breakdown(i, args.top)?));
+        }
+    }
     for m in &report.budget_misses {
         let _ = writeln!(text, "MISS {m} (reported, not failed: --warn-budgets)");
     }

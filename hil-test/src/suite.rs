@@ -187,7 +187,7 @@ pub fn cost_table(result: &SuiteResult) -> Option<String> {
         ));
     }
     if let Some(p) = phase_table(result) {
-        t.push_str("\nA tick by phase, median (max) instructions, measured with SysTick:\n\n");
+        t.push_str("\nA tick by phase, median (max) instructions, measured on the board by its cycle clock (SysTick, or TIMER0 on the nRF51):\n\n");
         t.push_str(&p);
     }
     Some(t)

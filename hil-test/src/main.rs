@@ -91,8 +91,8 @@ struct SweepArgs {
     /// Run only samples k with k % N == I, e.g. `--shard 0/4`.
     #[arg(long, default_value = "0/1")]
     shard: sweep::sample::Shard,
-    /// Run the study with one worker, then with `--jobs` (default every core), each into
-    /// `<out>/jobs-N`, and print samples per second side by side (the rows must agree).
+    /// Run the study with one worker, then with `--jobs` (default every core), and print
+    /// samples per second side by side (the rows must agree); the page is written once.
     #[arg(long, conflicts_with = "shard")]
     scaling: bool,
 }
@@ -134,9 +134,7 @@ fn sweep(args: &SweepArgs) -> Result<ExitCode> {
         progress: std::io::stderr().is_terminal(),
     };
     if args.scaling {
-        let most = options
-            .jobs
-            .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+        let most = sweep::run::threads(options.jobs);
         let figures = sweep::scaling::measure(file, &options.out, &[1, most])?;
         out(&sweep::scaling::table(&figures))?;
         return Ok(ExitCode::SUCCESS);

@@ -86,13 +86,13 @@ fn without_wall_time(path: &Path) -> String {
 #[test]
 fn four_merged_shards_give_the_unsharded_results_row_for_row() {
     let (whole_dir, swept) = whole();
-    assert_eq!(swept.rows.len(), 8);
+    assert_eq!(swept.outputs.rows.len(), 8);
     let file = sweep_file();
     let shards: Vec<PathBuf> = (0..4)
         .map(|i| {
             let out = dir(&format!("shard{i}"));
             let part = run(&file, &options(out.clone(), Shard { index: i, count: 4 })).unwrap();
-            assert_eq!(part.rows.len(), 2);
+            assert_eq!(part.outputs.rows.len(), 2);
             out
         })
         .collect();
@@ -112,6 +112,7 @@ fn four_merged_shards_give_the_unsharded_results_row_for_row() {
     }
     // The samples differ from each other (the draws and the grid reached the scenario).
     let distinct: std::collections::BTreeSet<String> = swept
+        .outputs
         .rows
         .iter()
         .map(|r| format!("{:?}", r.position_max))
@@ -125,7 +126,7 @@ fn four_merged_shards_give_the_unsharded_results_row_for_row() {
 #[test]
 fn a_sample_rerun_as_a_normal_scenario_gives_its_rows_figures_exactly() {
     let (whole_dir, swept) = whole();
-    let row = &swept.rows[5];
+    let row = &swept.outputs.rows[5];
     let out = dir("rerun");
     let result = lynx_hil::suite::run_with(
         &[whole_dir.join(&row.scenario_file)],
@@ -176,7 +177,7 @@ fn the_merged_arrow_file_holds_the_unsharded_columns() {
     let merged_dir = dir("arrow_merged");
     merge(&merged_dir, &shards).unwrap();
     let whole = arrow_without_wall_time(&whole_dir.join("results.arrow"));
-    assert_eq!(whole.num_rows(), swept.rows.len());
+    assert_eq!(whole.num_rows(), swept.outputs.rows.len());
     assert_eq!(
         arrow_without_wall_time(&merged_dir.join("results.arrow")),
         whole

@@ -7,22 +7,11 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, bail};
 
 use super::manifest::Manifest;
-use super::page;
+use super::outputs::Outputs;
 use super::results::{self, Row};
 
-/// What a merge produced.
-#[derive(Debug, Clone)]
-pub struct Merged {
-    /// The merged study's manifest (`shard = "0/1"`).
-    pub manifest: Manifest,
-    /// Every sample's row, by index.
-    pub rows: Vec<Row>,
-    /// The study's page.
-    pub page: PathBuf,
-}
-
-/// Joins the results folders `dirs` into `out`.
-pub fn merge(out: &Path, dirs: &[PathBuf]) -> Result<Merged> {
+/// Joins the results folders `dirs` into `out`; the merged manifest says `shard = "0/1"`.
+pub fn merge(out: &Path, dirs: &[PathBuf]) -> Result<Outputs> {
     let Some(first) = dirs.first() else {
         bail!("nothing to merge: name the shards' results folders");
     };
@@ -96,12 +85,5 @@ pub fn merge(out: &Path, dirs: &[PathBuf]) -> Result<Merged> {
         );
     }
     manifest.shard = "0/1".to_string();
-    manifest.write(out)?;
-    results::write_all(out, &manifest.keys, &rows)?;
-    let page = page::write(out, &manifest, &rows)?;
-    Ok(Merged {
-        manifest,
-        rows,
-        page,
-    })
+    Outputs::write(out, manifest, rows)
 }

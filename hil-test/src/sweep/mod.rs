@@ -3,14 +3,15 @@
 //! A sweep file ([`mod@file`]) names a base scenario and the keys to vary; [`sample`] turns it
 //! into numbered samples with their own seeds, [`apply`] writes each sample's scenario,
 //! [`run`] runs them on every core, [`results`] keeps one row per sample, [`merge`] joins
-//! the shards of a study split across machines, [`page`] draws the study's page, and
-//! [`scaling`] measures samples per second against the worker count. See
-//! `docs/sweeps.md`.
+//! the shards of a study split across machines, [`outputs`] writes a results folder,
+//! [`page`] draws the study's page, and [`scaling`] measures samples per second against the
+//! worker count. See `docs/sweeps.md`.
 
 pub mod apply;
 pub mod file;
 pub mod manifest;
 pub mod merge;
+pub mod outputs;
 pub mod page;
 pub mod results;
 pub mod run;

@@ -1,6 +1,6 @@
 //! Running a study (or one shard of it): every sample's scenario written to
 //! `<out>/samples/`, run on a local rayon pool through the library path (no per-sample
-//! report pages), then the results files and the study's page.
+//! report pages), then the results folder's files ([`Outputs`]).
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -12,8 +12,9 @@ use rayon::prelude::*;
 use super::apply;
 use super::file::Study;
 use super::manifest::Manifest;
+use super::outputs::Outputs;
 use super::page;
-use super::results::{self, Row};
+use super::results::Row;
 use super::sample::{self, Shard};
 use crate::scenario::Scenario;
 use crate::suite;
@@ -31,15 +32,24 @@ pub struct Options {
     pub progress: bool,
 }
 
-/// What a sweep run produced.
+/// The samples of a study (or shard) run, before the results folder is written.
 #[derive(Debug, Clone)]
-pub struct Swept {
+pub struct Ran {
     /// The folder's manifest.
     pub manifest: Manifest,
     /// One row per sample run, by index.
     pub rows: Vec<Row>,
-    /// The study's page.
-    pub page: PathBuf,
+    /// Threads used.
+    pub jobs: usize,
+    /// Wall time of running the samples (s), without writing the page.
+    pub run_time: f64,
+}
+
+/// What a sweep run produced: its written folder and how long the samples took.
+#[derive(Debug, Clone)]
+pub struct Swept {
+    /// The written results folder.
+    pub outputs: Outputs,
     /// Threads used.
     pub jobs: usize,
     /// Wall time of running the samples (s), without writing the page.
@@ -49,9 +59,14 @@ pub struct Swept {
 impl Swept {
     /// The lines printed at the end of a sweep.
     pub fn describe(&self) -> String {
-        let passed = self.rows.iter().filter(|r| r.passed).count();
-        let dir = self.page.parent().unwrap_or(Path::new("."));
-        let worst: String = page::worst(&self.rows)
+        let Outputs {
+            manifest,
+            rows,
+            page,
+        } = &self.outputs;
+        let passed = rows.iter().filter(|r| r.passed).count();
+        let dir = page.parent().unwrap_or(Path::new("."));
+        let worst: String = page::worst(rows)
             .iter()
             .map(|r| {
                 format!(
@@ -64,13 +79,13 @@ impl Swept {
         format!(
             "{} samples of {} (shard {}) in {:.1} s on {} threads ({:.2} samples/s); {passed} \
              met their expected outcome\npage: {}\nthe worst samples, each run again alone:\n{worst}",
-            self.rows.len(),
-            self.manifest.total,
-            self.manifest.shard,
+            rows.len(),
+            manifest.total,
+            manifest.shard,
             self.run_time,
             self.jobs,
-            self.rows.len() as f64 / self.run_time.max(1e-9),
-            self.page.display()
+            rows.len() as f64 / self.run_time.max(1e-9),
+            page.display()
         )
     }
 }
@@ -82,8 +97,24 @@ struct Job {
     text: String,
 }
 
-/// Runs the sweep in `sweep_file` as `options` say.
+/// Runs the sweep in `sweep_file` as `options` say and writes its results folder.
 pub fn run(sweep_file: &Path, options: &Options) -> Result<Swept> {
+    let ran = run_samples(sweep_file, options)?;
+    Ok(Swept {
+        outputs: Outputs::write(&options.out, ran.manifest, ran.rows)?,
+        jobs: ran.jobs,
+        run_time: ran.run_time,
+    })
+}
+
+/// Worker threads for `jobs`: as asked, or one per available core.
+pub fn threads(jobs: Option<usize>) -> usize {
+    jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+}
+
+/// Writes every sample's scenario into `<out>/samples/` and runs them, without writing the
+/// results files or the page.
+pub fn run_samples(sweep_file: &Path, options: &Options) -> Result<Ran> {
     let study = Study::load(sweep_file)?;
     let base = Scenario::load(&study.scenario)?;
     let base_value = apply::base_value(&base)?;
@@ -103,9 +134,7 @@ pub fn run(sweep_file: &Path, options: &Options) -> Result<Swept> {
         .into_iter()
         .map(|s| prepare(&manifest, &base_value, s, out))
         .collect::<Result<Vec<Job>>>()?;
-    let threads = options
-        .jobs
-        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let threads = threads(options.jobs);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
@@ -123,13 +152,9 @@ pub fn run(sweep_file: &Path, options: &Options) -> Result<Swept> {
     })?;
     let run_time = started.elapsed().as_secs_f64();
     bar.finish_and_clear();
-    manifest.write(out)?;
-    results::write_all(out, &manifest.keys, &rows)?;
-    let page = page::write(out, &manifest, &rows)?;
-    Ok(Swept {
+    Ok(Ran {
         manifest,
         rows,
-        page,
         jobs: threads,
         run_time,
     })

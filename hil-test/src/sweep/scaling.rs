@@ -7,6 +7,7 @@ use std::path::Path;
 
 use anyhow::{Result, bail};
 
+use super::outputs::Outputs;
 use super::results::Row;
 use super::run::{self, Options};
 use super::sample::Shard;
@@ -29,19 +30,21 @@ impl Throughput {
     }
 }
 
-/// Runs the study in `sweep_file` once per entry of `jobs` (each into `<out>/jobs-N`) and
-/// returns the throughputs; fails if two runs disagree on any row.
+/// Runs the study in `sweep_file` once per entry of `jobs` and returns the throughputs;
+/// fails if two runs disagree on any row. The results folder `out` is written once, from
+/// the last run, so the worst samples' pages are not rerun per worker count.
 pub fn measure(sweep_file: &Path, out: &Path, jobs: &[usize]) -> Result<Vec<Throughput>> {
     let mut first: Option<(usize, Vec<Row>)> = None;
     let mut figures = Vec::new();
+    let mut last = None;
     for &n in jobs {
         let options = Options {
-            out: out.join(format!("jobs-{n}")),
+            out: out.to_path_buf(),
             jobs: Some(n),
             shard: Shard::ALL,
             progress: false,
         };
-        let swept = run::run(sweep_file, &options)?;
+        let swept = run::run_samples(sweep_file, &options)?;
         let rows: Vec<Row> = swept.rows.iter().map(without_wall_time).collect();
         match &first {
             None => first = Some((n, rows)),
@@ -55,6 +58,10 @@ pub fn measure(sweep_file: &Path, out: &Path, jobs: &[usize]) -> Result<Vec<Thro
             samples: swept.rows.len(),
             seconds: swept.run_time,
         });
+        last = Some(swept);
+    }
+    if let Some(ran) = last {
+        Outputs::write(out, ran.manifest, ran.rows)?;
     }
     Ok(figures)
 }

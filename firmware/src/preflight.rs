@@ -17,7 +17,7 @@ use nalgebra::Vector3;
 use crate::fk::{Pose, joint_origins};
 use crate::ik::{IkConfig, IkError, solve as ik_solve};
 use crate::jacobian::jacobian;
-use crate::link::message::{Aabb, Check, KeepOut, PreflightFailure};
+use crate::link::{Aabb, Check, KeepOut, PreflightFailure};
 use crate::robot::{JOINTS, Joints, Robot};
 use crate::scalar::{Real, from_f32, from_f64, to_f32};
 use crate::trajectory::{Motion, Sample, Trajectory, TrajectoryError};

@@ -521,7 +521,7 @@ fn every_sample_fits_its_stated_bound() {
     widest.gripper.min_us = u16::MAX;
     widest.gripper.max_us = u16::MAX;
     let calibration = Request::SetCalibration(widest);
-    assert_eq!(payload_len(&calibration), 1 + message::wire::CALIBRATION);
+    assert_eq!(payload_len(&calibration), 1 + size_bounds::CALIBRATION);
     worst_requests.push(calibration);
     for request in worst_requests {
         let envelope = Envelope {

@@ -31,10 +31,10 @@ use crate::control::{
     Command as ControlCommand, ControlConfig, ControlError, Tracker, TrackerKind,
 };
 use crate::link::{
-    Configuration, Counters, Decoder, Envelope, FIRMWARE_VERSION, Fault, Field, InvalidField,
-    LoadOptions, MAX_FRAME_LEN, MAX_REPLY_FRAME_LEN, NackReason, NotExecutedReason,
-    PROTOCOL_VERSION, PreflightFailure, QueryKind, Reply, Request, RequestKind, Rule, ScalarKind,
-    State, Status, Tracker as WireTracker, encode,
+    Configuration, Counters, Decoder, Envelope, FIRMWARE_VERSION, Fault, Field, LoadOptions,
+    MAX_FRAME_LEN, MAX_REPLY_FRAME_LEN, NackReason, NotExecutedReason, PROTOCOL_VERSION,
+    PreflightFailure, QueryKind, Reply, Request, RequestKind, ScalarKind, State, Status,
+    Tracker as WireTracker, encode,
 };
 use crate::preflight::{Plan, PreflightConfig, run as preflight};
 use crate::robot::{JOINTS, Joints, Robot, RobotDescription, RobotError};
@@ -44,7 +44,7 @@ use crate::servo::{
     Servos,
 };
 use crate::stopwatch::{Clock, Phase, PhaseCosts, Stopwatch};
-use crate::trajectory::{Motion, TrajectoryError};
+use crate::trajectory::Motion;
 
 mod requests;
 
@@ -69,6 +69,14 @@ pub trait ByteSink {
 /// A [`ByteSink`] had no room for the whole write.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct SinkFull;
+
+impl fmt::Display for SinkFull {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str("byte sink full: the write did not fit")
+    }
+}
+
+impl core::error::Error for SinkFull {}
 
 impl<const N: usize> ByteSink for heapless::Vec<u8, N> {
     fn write_bytes(&mut self, bytes: &[u8]) -> Result<(), SinkFull> {
@@ -169,85 +177,6 @@ pub struct Firmware<T: Real> {
 
 fn wire_joints<T: Real>(q: &Joints<T>) -> [f32; JOINTS] {
     core::array::from_fn(|i| q.get(i).copied().map(to_f32).unwrap_or(0.0))
-}
-
-/// The wire form of a trajectory's refusal.
-pub fn invalid_motion(e: &TrajectoryError) -> InvalidField {
-    let field_of = |name: &str| match name {
-        "duration" | "total duration" => Field::Duration,
-        "start" => Field::Start,
-        "end" => Field::End,
-        "center" => Field::Center,
-        "radius" => Field::Radius,
-        "u" => Field::AxisU,
-        "v" => Field::AxisV,
-        "omega" | "omega * duration" | "radius * omega" => Field::Omega,
-        "(end - start) / duration" => Field::Duration,
-        "segment length / points.duration" => Field::WaypointDuration,
-        "phase" => Field::Phase,
-        "qdot" => Field::Qdot,
-        "max_duration" => Field::MaxDuration,
-        "points.position" => Field::WaypointPosition,
-        "points.q" => Field::WaypointQ,
-        "points.duration" => Field::WaypointDuration,
-        "points.pitch" => Field::Pitch,
-        "points.roll" => Field::Roll,
-        n if n.starts_with("pitch") => Field::Pitch,
-        n if n.starts_with("roll") => Field::Roll,
-        _ => Field::Duration,
-    };
-    match *e {
-        TrajectoryError::NotFinite { field } => InvalidField {
-            field: field_of(field),
-            index: None,
-            value: f32::NAN,
-            rule: Rule::Finite,
-            limit: 0.0,
-        },
-        TrajectoryError::OutOfRange {
-            field,
-            value,
-            limit,
-        } => InvalidField {
-            field: field_of(field),
-            index: None,
-            value,
-            rule: if value < limit {
-                Rule::AtLeast
-            } else {
-                Rule::AtMost
-            },
-            limit,
-        },
-        TrajectoryError::TooFewWaypoints { count } => InvalidField {
-            field: Field::Waypoints,
-            index: None,
-            value: count as f32,
-            rule: Rule::AtLeast,
-            limit: 2.0,
-        },
-        TrajectoryError::NotOrthonormal { deviation } => InvalidField {
-            field: Field::AxisV,
-            index: None,
-            value: deviation,
-            rule: Rule::AtMost,
-            limit: 1e-3,
-        },
-        TrajectoryError::OnBaseAxis { distance, .. } => InvalidField {
-            field: Field::Start,
-            index: None,
-            value: distance,
-            rule: Rule::AtLeast,
-            limit: crate::trajectory::MIN_AXIS_DISTANCE as f32,
-        },
-        TrajectoryError::Orientation(_) => InvalidField {
-            field: Field::Pitch,
-            index: None,
-            value: f32::NAN,
-            rule: Rule::Finite,
-            limit: 0.0,
-        },
-    }
 }
 
 impl<T: Real> Firmware<T> {

@@ -138,7 +138,7 @@ impl<T: Real> Firmware<T> {
         let m = match Motion::new(motion, &self.robot, &self.q_cmd) {
             Ok(m) => m,
             Err(e) => {
-                let reason = NackReason::InvalidMotion(invalid_motion(&e));
+                let reason = NackReason::InvalidMotion(e.into());
                 return self.nack(id, kind, reason, host);
             }
         };

@@ -5,7 +5,8 @@ use core::fmt;
 
 use serde::{Deserialize, Serialize};
 
-use crate::servo::CalibrationError;
+use crate::servo::{CalibrationError, CalibrationField};
+use crate::trajectory::{MIN_AXIS_DISTANCE, Parameter, TrajectoryError};
 
 /// A field of a message or of the running loop, for error reports.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -198,20 +199,121 @@ pub fn check(
     }
 }
 
+impl From<Parameter> for Field {
+    /// The wire field a motion parameter belongs to: a derived quantity (a speed, a total
+    /// phase) is reported as the parameter that sets it.
+    fn from(p: Parameter) -> Self {
+        match p {
+            Parameter::Duration | Parameter::TotalDuration | Parameter::LineSpeed => {
+                Field::Duration
+            }
+            // A sample time is bounded by the motion's duration.
+            Parameter::Time => Field::Duration,
+            Parameter::Start => Field::Start,
+            Parameter::End => Field::End,
+            Parameter::Center => Field::Center,
+            Parameter::Radius => Field::Radius,
+            Parameter::AxisU => Field::AxisU,
+            Parameter::AxisV => Field::AxisV,
+            Parameter::Omega | Parameter::CircleSpeed | Parameter::CirclePhase => Field::Omega,
+            Parameter::Phase => Field::Phase,
+            Parameter::Qdot => Field::Qdot,
+            Parameter::MaxDuration => Field::MaxDuration,
+            Parameter::WaypointPosition => Field::WaypointPosition,
+            Parameter::WaypointQ => Field::WaypointQ,
+            Parameter::WaypointDuration | Parameter::SegmentSpeed => Field::WaypointDuration,
+            Parameter::Pitch
+            | Parameter::WaypointPitch
+            | Parameter::PitchOffset
+            | Parameter::PitchAmplitude
+            | Parameter::PitchOmega
+            | Parameter::PitchPhase => Field::Pitch,
+            Parameter::WaypointRoll
+            | Parameter::RollStart
+            | Parameter::RollRate
+            | Parameter::RollTotal
+            | Parameter::RollOffset
+            | Parameter::RollAmplitude
+            | Parameter::RollOmega
+            | Parameter::RollPhase => Field::Roll,
+        }
+    }
+}
+
+impl From<TrajectoryError> for InvalidField {
+    /// The wire form of a refused motion.
+    fn from(e: TrajectoryError) -> Self {
+        match e {
+            TrajectoryError::NotFinite { field } => InvalidField {
+                field: field.into(),
+                index: None,
+                value: f32::NAN,
+                rule: Rule::Finite,
+                limit: 0.0,
+            },
+            TrajectoryError::OutOfRange {
+                field,
+                value,
+                limit,
+            } => InvalidField {
+                field: field.into(),
+                index: None,
+                value,
+                rule: if value < limit {
+                    Rule::AtLeast
+                } else {
+                    Rule::AtMost
+                },
+                limit,
+            },
+            TrajectoryError::TooFewWaypoints { count } => InvalidField {
+                field: Field::Waypoints,
+                index: None,
+                value: count as f32,
+                rule: Rule::AtLeast,
+                limit: 2.0,
+            },
+            TrajectoryError::NotOrthonormal { deviation } => InvalidField {
+                field: Field::AxisV,
+                index: None,
+                value: deviation,
+                rule: Rule::AtMost,
+                limit: 1e-3,
+            },
+            TrajectoryError::OnBaseAxis { distance, .. } => InvalidField {
+                field: Field::Start,
+                index: None,
+                value: distance,
+                rule: Rule::AtLeast,
+                limit: MIN_AXIS_DISTANCE as f32,
+            },
+            TrajectoryError::Orientation(_) => InvalidField {
+                field: Field::Pitch,
+                index: None,
+                value: f32::NAN,
+                rule: Rule::Finite,
+                limit: 0.0,
+            },
+        }
+    }
+}
+
+impl From<CalibrationField> for Field {
+    fn from(f: CalibrationField) -> Self {
+        match f {
+            CalibrationField::ZeroUs => Field::ZeroUs,
+            CalibrationField::DegPerUs => Field::DegPerUs,
+            CalibrationField::MmPerUs => Field::MmPerUs,
+            CalibrationField::MinUs => Field::MinUs,
+            CalibrationField::MaxUs => Field::MaxUs,
+        }
+    }
+}
+
 impl From<CalibrationError> for InvalidField {
     /// The wire form of a refused calibration: the index is the SSC-32 channel; a ratio
     /// is reported by its magnitude, the quantity its range bounds.
     fn from(e: CalibrationError) -> Self {
-        let field_named = |name: &str| match name {
-            "channel" => Field::Channel,
-            "direction" => Field::Direction,
-            "deg_per_us" => Field::DegPerUs,
-            "mm_per_us" => Field::MmPerUs,
-            "min_us" => Field::MinUs,
-            "max_us" => Field::MaxUs,
-            // The one other field crate::servo names.
-            _ => Field::ZeroUs,
-        };
         let range = |field, channel, value: f32, min: f32, max: f32| InvalidField {
             field,
             index: Some(channel),
@@ -239,7 +341,7 @@ impl From<CalibrationError> for InvalidField {
                 limit: 0.0,
             },
             CalibrationError::NotFinite { channel, field, .. } => InvalidField {
-                field: field_named(field),
+                field: Field::from(field),
                 index: Some(channel),
                 value: f32::NAN,
                 rule: Rule::Finite,
@@ -252,7 +354,7 @@ impl From<CalibrationError> for InvalidField {
                 min,
                 max,
                 ..
-            } => range(field_named(field), channel, value.abs(), min, max),
+            } => range(Field::from(field), channel, value.abs(), min, max),
             CalibrationError::BadDirection { channel, value, .. } => InvalidField {
                 field: Field::Direction,
                 index: Some(channel),
@@ -268,7 +370,7 @@ impl From<CalibrationError> for InvalidField {
                 max,
                 ..
             } => range(
-                field_named(field),
+                Field::from(field),
                 channel,
                 f32::from(value),
                 f32::from(min),

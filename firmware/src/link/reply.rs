@@ -117,6 +117,8 @@ impl fmt::Display for PreflightFailure {
     }
 }
 
+impl core::error::Error for PreflightFailure {}
+
 /// A fault: the firmware stopped on its own. Latched until [`Request::ClearFault`].
 /// Joints are numbered from 0 on the wire (joint 1 of the seed is 0).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

@@ -1042,3 +1042,75 @@ fn encode_fits_full_cobs_blocks_into_the_tightest_buffer() {
         }
     }
 }
+
+fn refused_motion(spec: &MotionSpec) -> InvalidField {
+    let robot = crate::robot::Robot::<f64>::lynx();
+    let start = crate::robot::Joints::zeros();
+    InvalidField::from(crate::trajectory::Motion::new(spec, &robot, &start).unwrap_err())
+}
+
+#[test]
+fn motion_errors_map_to_wire_fields() {
+    let line = |start: [f32; 3], end: [f32; 3], duration: f32, orientation: Orientation| {
+        MotionSpec::Line {
+            start,
+            end,
+            duration,
+            orientation,
+        }
+    };
+    let level = Orientation {
+        pitch: Pitch::Constant(0.0),
+        roll: Roll::Linear {
+            start: 0.0,
+            rate: 0.0,
+        },
+    };
+    let (a, b) = ([0.25, 0.0, 0.2], [0.25, 0.1, 0.2]);
+
+    let e = refused_motion(&line(a, b, f32::NAN, level));
+    assert_eq!((e.field, e.rule), (Field::Duration, Rule::Finite));
+
+    let e = refused_motion(&line(a, [11.0, 0.0, 0.2], 2.0, level));
+    assert_eq!(
+        (e.field, e.value, e.rule, e.limit),
+        (Field::End, 11.0, Rule::AtMost, 10.0)
+    );
+
+    // A derived quantity is reported as the parameter that sets it: the speed of a line
+    // by its duration, the total phase of a pitch oscillation by the pitch.
+    let e = refused_motion(&line(a, [-9.0, 0.0, 0.2], 0.5, level));
+    assert_eq!((e.field, e.rule), (Field::Duration, Rule::AtMost));
+    let mut sine = level;
+    sine.pitch = Pitch::Sine {
+        offset: 0.0,
+        amplitude: 0.1,
+        omega: 50.0,
+    };
+    let e = refused_motion(&line(a, b, 20.0, sine));
+    assert_eq!(
+        (e.field, e.value, e.rule, e.limit),
+        (
+            Field::Pitch,
+            1000.0,
+            Rule::AtMost,
+            crate::trajectory::MAX_PHASE
+        )
+    );
+    let mut roll = level;
+    roll.roll = Roll::Linear {
+        start: 0.0,
+        rate: f32::INFINITY,
+    };
+    let e = refused_motion(&line(a, b, 2.0, roll));
+    assert_eq!((e.field, e.rule), (Field::Roll, Rule::Finite));
+
+    let e = refused_motion(&MotionSpec::JointWaypoints {
+        points: HVec::new(),
+        scaling: TimeScaling::Quintic,
+    });
+    assert_eq!(
+        (e.field, e.value, e.rule, e.limit),
+        (Field::Waypoints, 0.0, Rule::AtLeast, 2.0)
+    );
+}

@@ -125,6 +125,40 @@ impl Default for Calibration {
     }
 }
 
+/// A field of a servo channel's calibration that a [`CalibrationError`] names.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum CalibrationField {
+    /// [`JointChannel::zero_us`], [`GripperChannel::zero_us`].
+    ZeroUs,
+    /// [`JointChannel::deg_per_us`].
+    DegPerUs,
+    /// [`GripperChannel::mm_per_us`].
+    MmPerUs,
+    /// [`JointChannel::min_us`], [`GripperChannel::min_us`].
+    MinUs,
+    /// [`JointChannel::max_us`], [`GripperChannel::max_us`].
+    MaxUs,
+}
+
+impl CalibrationField {
+    /// The field's name, as the calibration's plain data spells it.
+    pub fn name(self) -> &'static str {
+        match self {
+            CalibrationField::ZeroUs => "zero_us",
+            CalibrationField::DegPerUs => "deg_per_us",
+            CalibrationField::MmPerUs => "mm_per_us",
+            CalibrationField::MinUs => "min_us",
+            CalibrationField::MaxUs => "max_us",
+        }
+    }
+}
+
+impl fmt::Display for CalibrationField {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
 /// Why a calibration was refused. Every variant names the servo, its channel, the field,
 /// the value and the limit it broke.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -154,7 +188,7 @@ pub enum CalibrationError {
         /// Its channel.
         channel: u8,
         /// The field.
-        field: &'static str,
+        field: CalibrationField,
     },
     /// A ratio is outside its sane range.
     RatioOutOfRange {
@@ -163,7 +197,7 @@ pub enum CalibrationError {
         /// Its channel.
         channel: u8,
         /// The field.
-        field: &'static str,
+        field: CalibrationField,
         /// The value (for the gripper, its magnitude is checked).
         value: f32,
         /// Lowest accepted magnitude.
@@ -186,8 +220,8 @@ pub enum CalibrationError {
         servo: &'static str,
         /// Its channel.
         channel: u8,
-        /// `min_us` or `max_us`.
-        field: &'static str,
+        /// [`CalibrationField::MinUs`] or [`CalibrationField::MaxUs`].
+        field: CalibrationField,
         /// The value (us).
         value: u16,
         /// 500.
@@ -318,7 +352,10 @@ pub(super) fn check_pulses(
     min_us: u16,
     max_us: u16,
 ) -> Result<(), CalibrationError> {
-    for (field, value) in [("min_us", min_us), ("max_us", max_us)] {
+    for (field, value) in [
+        (CalibrationField::MinUs, min_us),
+        (CalibrationField::MaxUs, max_us),
+    ] {
         if !(PULSE_MIN_US..=PULSE_MAX_US).contains(&value) {
             return Err(CalibrationError::PulseLimitOutOfRange {
                 servo,
@@ -342,7 +379,7 @@ pub(super) fn check_pulses(
         return Err(CalibrationError::NotFinite {
             servo,
             channel,
-            field: "zero_us",
+            field: CalibrationField::ZeroUs,
         });
     }
     if zero_us < f32::from(min_us) || zero_us > f32::from(max_us) {
@@ -360,7 +397,7 @@ pub(super) fn check_pulses(
 pub(super) fn check_ratio(
     servo: &'static str,
     channel: u8,
-    field: &'static str,
+    field: CalibrationField,
     value: f32,
     min: f32,
     max: f32,

@@ -26,7 +26,7 @@ impl JointServo {
         check_ratio(
             servo,
             cal.channel,
-            "deg_per_us",
+            CalibrationField::DegPerUs,
             cal.deg_per_us,
             DEG_PER_US_MIN,
             DEG_PER_US_MAX,
@@ -36,7 +36,7 @@ impl JointServo {
             return Err(CalibrationError::RatioOutOfRange {
                 servo,
                 channel: cal.channel,
-                field: "deg_per_us",
+                field: CalibrationField::DegPerUs,
                 value: cal.deg_per_us,
                 min: DEG_PER_US_MIN,
                 max: DEG_PER_US_MAX,
@@ -157,7 +157,7 @@ impl GripperServo {
         check_ratio(
             servo,
             cal.channel,
-            "mm_per_us",
+            CalibrationField::MmPerUs,
             cal.mm_per_us,
             MM_PER_US_MIN,
             MM_PER_US_MAX,

@@ -32,7 +32,9 @@ mod ssc32;
 #[cfg(test)]
 mod tests;
 
-pub use calibration::{Calibration, CalibrationError, GripperChannel, JointChannel};
+pub use calibration::{
+    Calibration, CalibrationError, CalibrationField, GripperChannel, JointChannel,
+};
 pub use conversion::{ArmMove, ChannelMove, GripperServo, GripperTarget, JointServo, Servos};
 pub use ssc32::{Command, EncodeError, Limp};
 

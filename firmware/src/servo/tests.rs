@@ -262,7 +262,7 @@ fn invalid_calibrations_name_servo_field_value_and_limit() {
     assert!(matches!(
         e,
         CalibrationError::RatioOutOfRange {
-            field: "deg_per_us",
+            field: CalibrationField::DegPerUs,
             channel: 0,
             ..
         }
@@ -293,7 +293,7 @@ fn invalid_calibrations_name_servo_field_value_and_limit() {
         CalibrationError::PulseLimitOutOfRange {
             servo: "joint 5",
             channel: 4,
-            field: "max_us",
+            field: CalibrationField::MaxUs,
             value: 2600,
             min: 500,
             max: 2500
@@ -331,7 +331,7 @@ fn invalid_calibrations_name_servo_field_value_and_limit() {
         CalibrationError::NotFinite {
             servo: "gripper",
             channel: 5,
-            field: "mm_per_us"
+            field: CalibrationField::MmPerUs
         }
     );
 

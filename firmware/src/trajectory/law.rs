@@ -104,7 +104,9 @@ impl<T: Real> Trajectory<T> for Motion<T> {
 
     fn sample(&self, t: T) -> Result<Sample<T>, TrajectoryError> {
         if !is_finite(t) {
-            return Err(TrajectoryError::NotFinite { field: "t" });
+            return Err(TrajectoryError::NotFinite {
+                field: Parameter::Time,
+            });
         }
         // Inside [0, duration] the motion's own rates (one-sided at the ends, so a tracker
         // starting at t = 0 knows how fast the motion starts); outside, at rest.

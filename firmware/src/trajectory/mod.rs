@@ -28,10 +28,13 @@ use crate::robot::{JOINTS, Joints, Robot};
 use crate::scalar::{Real, atan2, from_f32, from_f64, hypot, is_finite, to_f32, wrap_angle};
 
 mod law;
+mod parameter;
 mod scaling;
 #[cfg(test)]
 mod tests;
 mod validation;
+
+pub use parameter::Parameter;
 
 /// Largest |coordinate| of a point in a motion (m).
 pub const MAX_COORDINATE: f32 = 10.0;
@@ -57,12 +60,12 @@ pub enum TrajectoryError {
     /// A parameter is NaN or infinite.
     NotFinite {
         /// The field.
-        field: &'static str,
+        field: Parameter,
     },
     /// A parameter is outside its range.
     OutOfRange {
         /// The field.
-        field: &'static str,
+        field: Parameter,
         /// Its value.
         value: f32,
         /// The bound it passes.

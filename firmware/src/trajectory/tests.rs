@@ -203,22 +203,29 @@ fn bad_parameters_are_refused_with_the_field() {
     };
     assert_eq!(
         Motion::new(&line(f32::NAN, 0.2), &r, &z),
-        Err(TrajectoryError::NotFinite { field: "duration" })
+        Err(TrajectoryError::NotFinite {
+            field: Parameter::Duration
+        })
     );
     assert!(matches!(
         Motion::new(&line(0.0, 0.2), &r, &z),
         Err(TrajectoryError::OutOfRange {
-            field: "duration",
+            field: Parameter::Duration,
             ..
         })
     ));
     assert!(matches!(
         Motion::new(&line(1.0, 1e30), &r, &z),
-        Err(TrajectoryError::OutOfRange { field: "start", .. })
+        Err(TrajectoryError::OutOfRange {
+            field: Parameter::Start,
+            ..
+        })
     ));
     assert!(matches!(
         Motion::new(&line(1.0, f32::INFINITY), &r, &z),
-        Err(TrajectoryError::NotFinite { field: "start" })
+        Err(TrajectoryError::NotFinite {
+            field: Parameter::Start
+        })
     ));
     let mut c = seed_orientation_circle();
     if let MotionSpec::Circle { u, .. } = &mut c {
@@ -246,6 +253,8 @@ fn bad_parameters_are_refused_with_the_field() {
     ));
     assert!(matches!(
         m.sample(f64::NAN),
-        Err(TrajectoryError::NotFinite { field: "t" })
+        Err(TrajectoryError::NotFinite {
+            field: Parameter::Time
+        })
     ));
 }

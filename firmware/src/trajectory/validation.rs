@@ -7,7 +7,7 @@
 
 use super::*;
 
-fn finite(field: &'static str, x: f32) -> Result<f32, TrajectoryError> {
+fn finite(field: Parameter, x: f32) -> Result<f32, TrajectoryError> {
     if x.is_finite() {
         Ok(x)
     } else {
@@ -15,7 +15,7 @@ fn finite(field: &'static str, x: f32) -> Result<f32, TrajectoryError> {
     }
 }
 
-fn bounded(field: &'static str, x: f32, limit: f32) -> Result<f32, TrajectoryError> {
+fn bounded(field: Parameter, x: f32, limit: f32) -> Result<f32, TrajectoryError> {
     let x = finite(field, x)?;
     if x.abs() > limit {
         return Err(TrajectoryError::OutOfRange {
@@ -27,7 +27,7 @@ fn bounded(field: &'static str, x: f32, limit: f32) -> Result<f32, TrajectoryErr
     Ok(x)
 }
 
-fn duration(field: &'static str, x: f32) -> Result<f32, TrajectoryError> {
+fn duration(field: Parameter, x: f32) -> Result<f32, TrajectoryError> {
     let x = finite(field, x)?;
     if x < MIN_DURATION {
         return Err(TrajectoryError::OutOfRange {
@@ -46,7 +46,7 @@ fn duration(field: &'static str, x: f32) -> Result<f32, TrajectoryError> {
     Ok(x)
 }
 
-fn point<T: Real>(field: &'static str, p: &[f32; 3]) -> Result<Vector3<T>, TrajectoryError> {
+fn point<T: Real>(field: Parameter, p: &[f32; 3]) -> Result<Vector3<T>, TrajectoryError> {
     for &c in p.iter() {
         bounded(field, c, MAX_COORDINATE)?;
     }
@@ -60,7 +60,7 @@ fn distance(a: &[f32; 3], b: &[f32; 3]) -> f32 {
     libm::sqrtf(sq)
 }
 
-fn speed_bound(field: &'static str, dist: f32, duration: f32) -> Result<(), TrajectoryError> {
+fn speed_bound(field: Parameter, dist: f32, duration: f32) -> Result<(), TrajectoryError> {
     let speed = dist / duration;
     // NaN fails too.
     if speed.is_nan() || speed > MAX_SPEED {
@@ -73,7 +73,7 @@ fn speed_bound(field: &'static str, dist: f32, duration: f32) -> Result<(), Traj
     Ok(())
 }
 
-fn phase_bound(field: &'static str, omega: f32, total: f32) -> Result<(), TrajectoryError> {
+fn phase_bound(field: Parameter, omega: f32, total: f32) -> Result<(), TrajectoryError> {
     let phase = omega.abs() * total;
     if phase > MAX_PHASE {
         return Err(TrajectoryError::OutOfRange {
@@ -91,16 +91,18 @@ fn orientation_law<T: Real>(
     total: f32,
 ) -> Result<OrientationLaw<T>, TrajectoryError> {
     let pitch = match o.pitch {
-        Pitch::Constant(p) => PitchLaw::Constant(from_f32(bounded("pitch", p, MAX_ANGLE)?)),
+        Pitch::Constant(p) => {
+            PitchLaw::Constant(from_f32(bounded(Parameter::Pitch, p, MAX_ANGLE)?))
+        }
         Pitch::Sine {
             offset,
             amplitude,
             omega,
         } => {
-            bounded("pitch.offset", offset, MAX_ANGLE)?;
-            bounded("pitch.amplitude", amplitude, MAX_ANGLE)?;
-            bounded("pitch.omega", omega, MAX_RATE)?;
-            phase_bound("pitch.omega * duration", omega, total)?;
+            bounded(Parameter::PitchOffset, offset, MAX_ANGLE)?;
+            bounded(Parameter::PitchAmplitude, amplitude, MAX_ANGLE)?;
+            bounded(Parameter::PitchOmega, omega, MAX_RATE)?;
+            phase_bound(Parameter::PitchPhase, omega, total)?;
             PitchLaw::Sine {
                 offset: from_f32(offset),
                 amplitude: from_f32(amplitude),
@@ -111,9 +113,9 @@ fn orientation_law<T: Real>(
     };
     let roll = match o.roll {
         Roll::Linear { start, rate } => {
-            bounded("roll.start", start, MAX_ANGLE)?;
-            bounded("roll.rate", rate, MAX_RATE)?;
-            phase_bound("roll.rate * duration", rate, total)?;
+            bounded(Parameter::RollStart, start, MAX_ANGLE)?;
+            bounded(Parameter::RollRate, rate, MAX_RATE)?;
+            phase_bound(Parameter::RollTotal, rate, total)?;
             RollLaw::Linear {
                 start: from_f32(start),
                 rate: from_f32(rate),
@@ -124,10 +126,10 @@ fn orientation_law<T: Real>(
             amplitude,
             omega,
         } => {
-            bounded("roll.offset", offset, MAX_ANGLE)?;
-            bounded("roll.amplitude", amplitude, MAX_ANGLE)?;
-            bounded("roll.omega", omega, MAX_RATE)?;
-            phase_bound("roll.omega * duration", omega, total)?;
+            bounded(Parameter::RollOffset, offset, MAX_ANGLE)?;
+            bounded(Parameter::RollAmplitude, amplitude, MAX_ANGLE)?;
+            bounded(Parameter::RollOmega, omega, MAX_RATE)?;
+            phase_bound(Parameter::RollPhase, omega, total)?;
             RollLaw::Sine {
                 offset: from_f32(offset),
                 amplitude: from_f32(amplitude),
@@ -153,9 +155,9 @@ impl<T: Real> Motion<T> {
                 duration: d,
                 orientation,
             } => {
-                let d = duration("duration", *d)?;
-                let (start, end) = (point("start", a)?, point("end", b)?);
-                speed_bound("(end - start) / duration", distance(a, b), d)?;
+                let d = duration(Parameter::Duration, *d)?;
+                let (start, end) = (point(Parameter::Start, a)?, point(Parameter::End, b)?);
+                speed_bound(Parameter::LineSpeed, distance(a, b), d)?;
                 Ok(Motion {
                     kind: Kind::Line {
                         start,
@@ -176,21 +178,24 @@ impl<T: Real> Motion<T> {
                 duration: d,
                 orientation,
             } => {
-                let d = duration("duration", *d)?;
-                let r = bounded("radius", *radius, MAX_COORDINATE)?;
+                let d = duration(Parameter::Duration, *d)?;
+                let r = bounded(Parameter::Radius, *radius, MAX_COORDINATE)?;
                 if r <= 0.0 {
                     return Err(TrajectoryError::OutOfRange {
-                        field: "radius",
+                        field: Parameter::Radius,
                         value: r,
                         limit: 0.0,
                     });
                 }
-                bounded("omega", *omega, MAX_RATE)?;
-                speed_bound("radius * omega", r * omega.abs(), 1.0)?;
-                phase_bound("omega * duration", *omega, d)?;
-                bounded("phase", *phase, MAX_ANGLE)?;
+                bounded(Parameter::Omega, *omega, MAX_RATE)?;
+                speed_bound(Parameter::CircleSpeed, r * omega.abs(), 1.0)?;
+                phase_bound(Parameter::CirclePhase, *omega, d)?;
+                bounded(Parameter::Phase, *phase, MAX_ANGLE)?;
                 // Checked in f32, the wire's precision: the tolerance is 1e-3.
-                let (uu, vv) = (point::<f32>("u", u)?, point::<f32>("v", v)?);
+                let (uu, vv) = (
+                    point::<f32>(Parameter::AxisU, u)?,
+                    point::<f32>(Parameter::AxisV, v)?,
+                );
                 let dev = (uu.norm() - 1.0)
                     .abs()
                     .max((vv.norm() - 1.0).abs())
@@ -200,10 +205,10 @@ impl<T: Real> Motion<T> {
                 }
                 Ok(Motion {
                     kind: Kind::Circle {
-                        center: point("center", center)?,
+                        center: point(Parameter::Center, center)?,
                         radius: from_f32(r),
-                        u: point("u", u)?,
-                        v: point("v", v)?,
+                        u: point(Parameter::AxisU, u)?,
+                        v: point(Parameter::AxisV, v)?,
                         omega: from_f32(*omega),
                         phase: from_f32(*phase),
                         orientation: orientation_law(orientation, robot.d1, d)?,
@@ -213,9 +218,9 @@ impl<T: Real> Motion<T> {
                 })
             }
             MotionSpec::JointVelocity { qdot, max_duration } => {
-                let max_d = duration("max_duration", *max_duration)?;
+                let max_d = duration(Parameter::MaxDuration, *max_duration)?;
                 for &x in qdot.iter() {
-                    bounded("qdot", x, MAX_RATE)?;
+                    bounded(Parameter::Qdot, x, MAX_RATE)?;
                 }
                 let qd: Joints<T> =
                     Joints::from_fn(|i, _| from_f32(qdot.get(i).copied().unwrap_or(0.0)));
@@ -264,12 +269,12 @@ impl<T: Real> Motion<T> {
                 for (k, p) in points.iter().enumerate() {
                     let JointWaypoint { q, duration: d } = p;
                     for &x in q.iter() {
-                        bounded("points.q", x, MAX_ANGLE)?;
+                        bounded(Parameter::WaypointQ, x, MAX_ANGLE)?;
                     }
                     let d = if k == 0 {
                         0.0
                     } else {
-                        duration("points.duration", *d)?
+                        duration(Parameter::WaypointDuration, *d)?
                     };
                     total += from_f32(d);
                     let jp = JointPoint {
@@ -281,7 +286,7 @@ impl<T: Real> Motion<T> {
                 }
                 if total > from_f32(MAX_DURATION) {
                     return Err(TrajectoryError::OutOfRange {
-                        field: "total duration",
+                        field: Parameter::TotalDuration,
                         value: to_f32(total),
                         limit: MAX_DURATION,
                     });
@@ -313,27 +318,27 @@ impl<T: Real> Motion<T> {
                     let d = if k == 0 {
                         0.0
                     } else {
-                        duration("points.duration", *d)?
+                        duration(Parameter::WaypointDuration, *d)?
                     };
                     if let Some(prev) = k.checked_sub(1).and_then(|j| points.get(j)) {
                         speed_bound(
-                            "segment length / points.duration",
+                            Parameter::SegmentSpeed,
                             distance(&prev.position, position),
                             d,
                         )?;
                     }
                     total += from_f32(d);
                     let cp = CartesianPoint {
-                        position: point("points.position", position)?,
-                        pitch: from_f32(bounded("points.pitch", *pitch, MAX_ANGLE)?),
-                        roll: from_f32(bounded("points.roll", *roll, MAX_ANGLE)?),
+                        position: point(Parameter::WaypointPosition, position)?,
+                        pitch: from_f32(bounded(Parameter::WaypointPitch, *pitch, MAX_ANGLE)?),
+                        roll: from_f32(bounded(Parameter::WaypointRoll, *roll, MAX_ANGLE)?),
                         duration: from_f32(d),
                     };
                     let _ = out.push(cp);
                 }
                 if total > from_f32(MAX_DURATION) {
                     return Err(TrajectoryError::OutOfRange {
-                        field: "total duration",
+                        field: Parameter::TotalDuration,
                         value: to_f32(total),
                         limit: MAX_DURATION,
                     });

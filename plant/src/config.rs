@@ -5,6 +5,7 @@ use std::path::PathBuf;
 use serde::{Deserialize, Serialize};
 
 use crate::pose::Pose;
+use crate::servo_datasheet::ServoModels;
 
 /// Number of servo channels: joints 1..5 on channels 0..4, the gripper on channel 5.
 pub const CHANNELS: usize = 6;
@@ -251,15 +252,13 @@ impl PlantConfig {
 
 impl Default for PlantConfig {
     fn default() -> Self {
-        let mut servos = [ServoModel::default(); CHANNELS];
-        servos[5] = ServoModel::gripper();
         Self {
             urdf: Self::default_urdf(),
             pedestal_height: 0.08,
             pedestal_radius: 0.06,
             table: Some(Table::default()),
             obstacles: Vec::new(),
-            servos,
+            servos: ServoModels::Default.models(),
             calibration: PhysicalCalibration::default(),
             start: [0.0; JOINTS],
             gripper_start: 0.0,

@@ -15,6 +15,7 @@ pub mod kinematics;
 mod plant;
 pub mod pose;
 pub mod servo;
+pub mod servo_datasheet;
 
 pub use arm::Arm;
 pub use arm_model::ArmModel;
@@ -27,3 +28,4 @@ pub use geometry::{ArmGeometry, LinkGeometry, LinkShape};
 pub use ideal_arm::IdealArm;
 pub use plant::{Clearance, Clearances, Contact, DT, Limits, LinkPose, Plant};
 pub use pose::Pose;
+pub use servo_datasheet::{ARM_SERVOS, ServoDatasheet, ServoModels};

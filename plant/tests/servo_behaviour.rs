@@ -2,10 +2,8 @@
 
 mod common;
 
-use common::{pulses_for, run};
-use lynx_plant::kinematics::Chain;
+use common::{gravity_torques, pulses_for, run};
 use lynx_plant::{DT, Plant, PlantConfig};
-use rapier3d_urdf::urdf_rs;
 use std::f64::consts::PI;
 
 /// Sag allowed when holding against gravity: half the 1 us deadband (0.92 mrad on the
@@ -39,56 +37,6 @@ fn holds_a_pose_against_gravity_within_stated_sag() {
     assert!(plant.contacts().is_empty(), "{:?}", plant.contacts());
 }
 
-/// Gravity torque about each joint axis: sum of m g x (c - p) . axis over the links after it,
-/// from the URDF's masses and the f64 chain: a second method for the servo torque readout.
-fn gravity_torques(q: &[f64; 5]) -> [f64; 5] {
-    let robot = urdf_rs::read_file(PlantConfig::default_urdf()).expect("urdf");
-    let chain = Chain::new(&robot).expect("chain");
-    let config = lynx_plant::kinematics::Configuration {
-        q: *q,
-        opening: 0.0,
-    };
-    let joint_links = ["link1", "link2", "link3", "link4", "link5"];
-    let axes = [
-        [0.0, 0.0, 1.0],
-        [0.0, 1.0, 0.0],
-        [0.0, 1.0, 0.0],
-        [0.0, 1.0, 0.0],
-        [1.0, 0.0, 0.0],
-    ];
-    let order = [
-        "link1",
-        "link2",
-        "link3",
-        "link4",
-        "link5",
-        "finger_left",
-        "finger_right",
-    ];
-    let mut out = [0.0; 5];
-    for (j, slot) in out.iter_mut().enumerate() {
-        let frame = chain.pose_in_base(joint_links[j], &config).expect("link");
-        let axis = frame.transform_vector(axes[j]);
-        let p = frame.translation;
-        for link in order.iter().skip(j) {
-            let l = robot.links.iter().find(|l| l.name == *link).expect("link");
-            let c = chain
-                .pose_in_base(link, &config)
-                .expect("link")
-                .transform_point(l.inertial.origin.xyz.0);
-            let r = [c[0] - p[0], c[1] - p[1], c[2] - p[2]];
-            let f = [0.0, 0.0, -9.81 * l.inertial.mass.value];
-            let t = [
-                r[1] * f[2] - r[2] * f[1],
-                r[2] * f[0] - r[0] * f[2],
-                r[0] * f[1] - r[1] * f[0],
-            ];
-            *slot += t[0] * axis[0] + t[1] * axis[1] + t[2] * axis[2];
-        }
-    }
-    out
-}
-
 #[test]
 fn servo_torques_balance_gravity_when_holding() {
     let start = [0.0, 0.5, 0.3, -0.4, 0.0];
@@ -98,7 +46,7 @@ fn servo_torques_balance_gravity_when_holding() {
     };
     let mut plant = Plant::new(&config).expect("plant");
     run(&mut plant, &pulses_for(&config, &start, 0.0), 1000);
-    let expected = gravity_torques(&plant.joint_angles());
+    let expected = gravity_torques(&plant.joint_angles(), config.gravity);
     let got = plant.servo_torques();
     for j in 0..5 {
         // The servo cancels gravity: its torque is minus the gravity torque.

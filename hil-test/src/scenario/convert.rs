@@ -215,6 +215,9 @@ impl Scenario {
             })
             .collect();
         c.start = self.plant.start;
+        if let Some(models) = self.plant.servo_model {
+            c.servos = models.models();
+        }
         if let Some(g) = self.plant.servo_gain {
             for servo in c.servos.iter_mut().take(5) {
                 servo.gain = g;

@@ -243,7 +243,12 @@ pub struct PlantSettings {
     /// Whether to simulate at all: `false` runs the firmware against a perfect kinematic
     /// arm (the commanded joints are the measured ones), e.g. for the seed's Figure 4.
     pub physics: bool,
-    /// Velocity-loop gain of the arm's servos (1/s), if not the plant's default.
+    /// Which servo model the plant's servos follow, if not its default (`default`):
+    /// `datasheet` takes the Hitec datasheets' no-load speeds, stall torques and dead band.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub servo_model: Option<lynx_plant::ServoModels>,
+    /// Velocity-loop gain of the arm's servos (1/s), if not the plant's default (applies to
+    /// either servo model).
     pub servo_gain: Option<f64>,
     /// How the plant spends its work per step, if not its default (`reference`).
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -257,6 +262,7 @@ impl Default for PlantSettings {
             calibration_error_deg: [0.0; 5],
             solver_iterations: None,
             physics: true,
+            servo_model: None,
             servo_gain: None,
             speed: None,
         }
@@ -601,6 +607,32 @@ duration = 1.0
         );
         let e = Scenario::parse("x", &LINE.replace("\"pass\"", "\"maybe\"")).unwrap_err();
         assert!(format!("{e:#}").contains("maybe"), "{e:#}");
+    }
+
+    #[test]
+    fn servo_model_datasheet_gives_the_plant_the_datasheet_servos_and_keeps_the_gain_key() {
+        let default = Scenario::parse("x", LINE).unwrap().plant_config();
+        assert_eq!(default.servos, lynx_plant::ServoModels::Default.models());
+        let text = format!("{LINE}\n[plant]\nservo_model = \"datasheet\"\nservo_gain = 300.0");
+        let config = Scenario::parse("x", &text).unwrap().plant_config();
+        let datasheet = lynx_plant::ServoModels::Datasheet.models();
+        for (got, sheet) in config.servos.iter().zip(datasheet.iter()).take(5) {
+            assert_eq!(got.deadband_us, 8.0);
+            assert_eq!(got.speed_limit, sheet.speed_limit);
+            assert_eq!(got.stall_torque, sheet.stall_torque);
+            assert_eq!(got.gain, 300.0);
+        }
+        assert_eq!(config.servos[5], datasheet[5]);
+    }
+
+    #[test]
+    fn a_bad_servo_model_names_the_key_the_value_and_the_models() {
+        let e =
+            Scenario::parse("x", &format!("{LINE}\n[plant]\nservo_model = \"hitec\"")).unwrap_err();
+        let msg = format!("{e:#}");
+        for part in ["servo_model", "hitec", "`default`", "`datasheet`"] {
+            assert!(msg.contains(part), "{part} missing from: {msg}");
+        }
     }
 
     #[test]

@@ -4,6 +4,7 @@ use std::path::PathBuf;
 
 use serde::{Deserialize, Serialize};
 
+use crate::part::Part;
 use crate::pose::Pose;
 
 /// Number of servo channels: joints 1..5 on channels 0..4, the gripper on channel 5.
@@ -210,6 +211,9 @@ pub struct PlantConfig {
     pub table: Option<Table>,
     /// Fixed obstacles.
     pub obstacles: Vec<Obstacle>,
+    /// Loose parts, free to be grasped, pushed and dropped.
+    #[serde(default)]
+    pub parts: Vec<Part>,
     /// Servo model per channel (5 = gripper).
     pub servos: [ServoModel; CHANNELS],
     /// The servos' real calibration.
@@ -259,6 +263,7 @@ impl Default for PlantConfig {
             pedestal_radius: 0.06,
             table: Some(Table::default()),
             obstacles: Vec::new(),
+            parts: Vec::new(),
             servos,
             calibration: PhysicalCalibration::default(),
             start: [0.0; JOINTS],

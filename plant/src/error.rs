@@ -59,6 +59,28 @@ pub enum PlantError {
         /// Highest allowed.
         max: f64,
     },
+    /// Two bodies of the environment share a name, so contacts could not tell them apart.
+    #[error("name `{name}` is used twice: parts, obstacles and links need names of their own")]
+    DuplicateName {
+        /// The name.
+        name: String,
+    },
+    /// A part starts inside something else.
+    #[error(
+        "part `{part}` starts {:.1} mm inside `{other}`: at most {:.1} mm allowed",
+        depth * 1e3,
+        limit * 1e3
+    )]
+    PartOverlaps {
+        /// The part.
+        part: String,
+        /// What it overlaps.
+        other: String,
+        /// How deep (m).
+        depth: f64,
+        /// The most allowed (m).
+        limit: f64,
+    },
 }
 
 /// Error of [`crate::Plant::set_pulses`].

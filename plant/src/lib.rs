@@ -12,6 +12,7 @@ pub mod error;
 pub mod geometry;
 mod ideal_arm;
 pub mod kinematics;
+pub mod part;
 mod plant;
 pub mod pose;
 pub mod servo;
@@ -25,5 +26,6 @@ pub use config::{
 pub use error::{PlantError, PulseError};
 pub use geometry::{ArmGeometry, LinkGeometry, LinkShape};
 pub use ideal_arm::IdealArm;
+pub use part::{Part, PartShape, PartState};
 pub use plant::{Clearance, Clearances, Contact, DT, Limits, LinkPose, Plant};
 pub use pose::Pose;

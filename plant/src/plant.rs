@@ -14,6 +14,8 @@ use crate::kinematics::{ARM_JOINTS, BASE_LINK, Chain, FINGER_JOINTS, TOOL_LINK};
 use crate::pose::Pose;
 use crate::servo::{Drive, ServoParams};
 
+mod loose_parts;
+
 /// The simulation step (s): the plant runs at 1 kHz.
 pub const DT: f64 = 1e-3;
 /// Degrees of freedom driven by servos: five joints, then the two fingers.
@@ -219,6 +221,8 @@ pub struct Plant {
     env_pairs: Vec<(usize, usize)>,
     /// (robot part, robot part) index pairs of links not joined by a joint.
     self_pairs: Vec<(usize, usize)>,
+    /// The loose parts, in the configuration's order.
+    loose: Vec<loose_parts::Loose>,
 }
 
 fn to_f64_pose(p: &rapier3d::math::Pose) -> Pose {
@@ -249,6 +253,33 @@ fn to_rapier_pose(p: &Pose) -> rapier3d::math::Pose {
         Vector::new(t[0] as f32, t[1] as f32, t[2] as f32),
         Rotation::from_mat3(&m).normalize(),
     )
+}
+
+/// The collider of a shape, at the origin.
+fn collider_of(shape: &Shape) -> ColliderBuilder {
+    match *shape {
+        Shape::Box { half_extents: e } => {
+            ColliderBuilder::cuboid(e[0] as f32, e[1] as f32, e[2] as f32)
+        }
+        // rapier's cylinders stand on y; obstacles and parts stand on their z.
+        Shape::Cylinder {
+            radius,
+            half_height,
+        } => ColliderBuilder::cylinder(half_height as f32, radius as f32),
+        Shape::Sphere { radius } => ColliderBuilder::ball(radius as f32),
+    }
+}
+
+/// The pose of a shape's collider for a shape at `pose`: a cylinder turned from rapier's y
+/// onto the shape's z.
+fn upright(shape: &Shape, pose: &Pose) -> Pose {
+    match shape {
+        Shape::Cylinder { .. } => pose.compose(&Pose {
+            rotation: [[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]],
+            translation: [0.0; 3],
+        }),
+        _ => *pose,
+    }
 }
 
 fn check_range(field: &str, value: f64, min: f64, max: f64) -> Result<(), PlantError> {
@@ -451,6 +482,9 @@ impl Plant {
         for i in 0..DOFS {
             let ch = i.min(5);
             motor_damping[i] = config.servos[ch].motor_damping;
+            if i >= JOINTS && !config.parts.is_empty() {
+                motor_damping[i] = motor_damping[i].max(loose_parts::GRIP_DAMPING);
+            }
             start[i] = if i < JOINTS {
                 config.start[i]
             } else {
@@ -550,24 +584,7 @@ impl Plant {
             );
         }
         for ob in &config.obstacles {
-            let builder = match ob.shape {
-                Shape::Box { half_extents: e } => {
-                    ColliderBuilder::cuboid(e[0] as f32, e[1] as f32, e[2] as f32)
-                }
-                // rapier's cylinders stand on y; obstacles stand on their z.
-                Shape::Cylinder {
-                    radius,
-                    half_height,
-                } => ColliderBuilder::cylinder(half_height as f32, radius as f32),
-                Shape::Sphere { radius } => ColliderBuilder::ball(radius as f32),
-            };
-            let pose = match ob.shape {
-                Shape::Cylinder { .. } => ob.pose.compose(&Pose {
-                    rotation: [[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]],
-                    translation: [0.0; 3],
-                }),
-                _ => ob.pose,
-            };
+            let pose = upright(&ob.shape, &ob.pose);
             if !pose.is_finite() {
                 return Err(PlantError::OutOfRange {
                     field: format!("obstacle `{}` pose", ob.name),
@@ -579,10 +596,11 @@ impl Plant {
             add_env(
                 &mut world,
                 &ob.name,
-                builder.position(to_rapier_pose(&pose)),
+                collider_of(&ob.shape).position(to_rapier_pose(&pose)),
                 false,
             );
         }
+        let loose = loose_parts::insert(&mut world, &config.parts, &mut names, &mut env_parts)?;
 
         let (tool_parent_name, tool_offset) =
             chain
@@ -662,6 +680,7 @@ impl Plant {
             names,
             env_pairs,
             self_pairs,
+            loose,
         };
         plant.coords = plant.read_coords();
         Ok(plant)

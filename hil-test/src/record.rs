@@ -4,6 +4,7 @@
 use std::collections::BTreeMap;
 
 use lynx_firmware::link::{Reply, State, Status};
+use lynx_plant::PartState;
 use serde::{Deserialize, Serialize};
 
 use crate::bench::one_line_port::LineStatistics;
@@ -112,6 +113,9 @@ pub struct Sample {
     /// The closest points of [`Sample::clearance`] (robot side first), world frame (m).
     #[serde(default)]
     pub clearance_points: Option<[[f64; 3]; 2]>,
+    /// The loose parts at the end of the period, world frame, and whether each is held.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub parts: Vec<PartState>,
 }
 
 /// The expected or actual outcome of a scenario.
@@ -126,6 +130,10 @@ pub enum Outcome {
     Collision,
     /// An injected fault was detected in time and the arm held.
     FaultDetected,
+    /// A part the fingers held slipped out of them before it was let go.
+    PartDropped,
+    /// A part let go ended tipped over or below its place target.
+    PartFell,
     /// The run missed a tolerance or a check.
     Fail,
 }
@@ -138,6 +146,8 @@ impl Outcome {
             Outcome::PreflightReject => "preflight_reject",
             Outcome::Collision => "collision",
             Outcome::FaultDetected => "fault_detected",
+            Outcome::PartDropped => "part_dropped",
+            Outcome::PartFell => "part_fell",
             Outcome::Fail => "fail",
         }
     }

@@ -3,9 +3,11 @@
 //!
 //! Topics, stamped with the harness time of each control period:
 //! - `/tf` (`foxglove.FrameTransforms`), every period: `world` -> `base_link` (the pedestal),
-//!   then each link from its URDF parent, from the plant's URDF chain at the measured joints;
-//! - `/scene` (`foxglove.SceneUpdate`), once at the start: the links' collision primitives in
-//!   their own frames, the table, pedestal and obstacles in `world`, the tool paths;
+//!   then each link from its URDF parent, from the plant's URDF chain at the measured joints,
+//!   and `world` -> `part/NAME` for each loose part, at its pose in the plant;
+//! - `/scene` (`foxglove.SceneUpdate`), once at the start: the links' collision primitives and
+//!   the loose parts in their own frames, the table, pedestal and obstacles in `world`, the
+//!   tool paths;
 //! - `/contacts` (`foxglove.SceneUpdate`), each period with contacts: a sphere per contact
 //!   point, living one period;
 //! - `/state` (JSON), every period: state, tracking error, clearance, contacts.
@@ -132,6 +134,7 @@ fn scene(config: &PlantConfig, arm: &ArmGeometry, record: &RunRecord, t0: f64) -
     const ARM: [f64; 3] = [0.88, 0.48, 0.0];
     const ENV: [f64; 3] = [0.79, 0.75, 0.68];
     const OBSTACLE: [f64; 3] = [0.31, 0.49, 0.77];
+    const PART: [f64; 3] = [0.36, 0.72, 0.36];
     let mut entities = Vec::new();
     for link in arm.links() {
         for (k, s) in link.shapes.iter().enumerate() {
@@ -157,6 +160,12 @@ fn scene(config: &PlantConfig, arm: &ArmGeometry, record: &RunRecord, t0: f64) -
     for o in &config.obstacles {
         let id = format!("obstacle/{}", o.name);
         entities.push(entity(&id, WORLD_FRAME, t0, &o.shape, &o.pose, OBSTACLE));
+    }
+    for part in &config.parts {
+        // Drawn in its own frame, which `/tf` moves every period.
+        let frame = part_frame(&part.name);
+        let shape = part.shape.shape();
+        entities.push(entity(&frame, &frame, t0, &shape, &Pose::IDENTITY, PART));
     }
     let base = base_in_world(config);
     let world = |p: [f64; 3]| base.transform_point(p);
@@ -212,7 +221,20 @@ fn transforms(config: &PlantConfig, arm: &ArmGeometry, s: &Sample) -> Result<Val
         };
         out.push(transform(s.t, parent, &link.name, &p.inverse().compose(c)));
     }
+    for part in &s.parts {
+        out.push(transform(
+            s.t,
+            WORLD_FRAME,
+            &part_frame(&part.name),
+            &part.pose,
+        ));
+    }
     Ok(json!({ "transforms": out }))
+}
+
+/// The frame a loose part is drawn in.
+fn part_frame(name: &str) -> String {
+    format!("part/{name}")
 }
 
 fn transform(t: f64, parent: &str, child: &str, p: &Pose) -> Value {

@@ -135,6 +135,7 @@ fn circle_record(name: &str, n: usize, x_wobble: f64) -> RunRecord {
                 gripper_opening: 0.0,
                 contact_points: Vec::new(),
                 clearance_points: None,
+                parts: Vec::new(),
             }
         })
         .collect();

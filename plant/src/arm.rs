@@ -1,5 +1,5 @@
 //! What a test bench needs of an arm, whatever stands behind it: pulse widths in, one 1 ms
-//! step at a time; joints, the tool pose, contacts, clearance and servo torques out.
+//! step at a time; joints, the tool pose, contacts, clearance, servo torques and loose parts out.
 //!
 //! [`crate::Plant`] is the arm in physics; [`crate::IdealArm`] is a perfect kinematic arm
 //! (every servo at its commanded angle at once), which separates what the firmware and the
@@ -7,6 +7,7 @@
 
 use crate::config::{CHANNELS, JOINTS};
 use crate::error::PulseError;
+use crate::part::PartState;
 use crate::plant::{Clearances, Contact};
 use crate::pose::Pose;
 
@@ -33,6 +34,8 @@ pub trait Arm {
     fn clearances(&self) -> Clearances;
     /// Torque each servo delivered in the last step (N m).
     fn servo_torques(&self) -> [f64; CHANNELS];
+    /// The loose parts after the last step: pose and whether the fingers hold each.
+    fn parts(&self) -> Vec<PartState>;
 }
 
 impl Arm for crate::Plant {
@@ -65,5 +68,8 @@ impl Arm for crate::Plant {
     }
     fn servo_torques(&self) -> [f64; CHANNELS] {
         crate::Plant::servo_torques(self)
+    }
+    fn parts(&self) -> Vec<PartState> {
+        crate::Plant::parts(self)
     }
 }

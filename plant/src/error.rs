@@ -81,6 +81,14 @@ pub enum PlantError {
         /// The most allowed (m).
         limit: f64,
     },
+    /// Loose parts given to an arm without physics, which could not move them.
+    #[error(
+        "the ideal arm has no physics: its {count} loose part(s) need the plant (`[plant] physics = true`)"
+    )]
+    PartsNeedPhysics {
+        /// How many parts were given.
+        count: usize,
+    },
 }
 
 /// Error of [`crate::Plant::set_pulses`].

@@ -6,6 +6,7 @@ use crate::arm::Arm;
 use crate::arm_model::ArmModel;
 use crate::config::{CHANNELS, JOINTS, PhysicalCalibration, PlantConfig};
 use crate::error::{PlantError, PulseError};
+use crate::part::PartState;
 use crate::plant::{Clearances, Contact, DT};
 use crate::pose::Pose;
 
@@ -22,6 +23,11 @@ pub struct IdealArm {
 impl IdealArm {
     /// An ideal arm of `config`'s URDF and calibration, standing at `config.start`.
     pub fn new(config: &PlantConfig) -> Result<Self, PlantError> {
+        if !config.parts.is_empty() {
+            return Err(PlantError::PartsNeedPhysics {
+                count: config.parts.len(),
+            });
+        }
         Ok(IdealArm {
             model: ArmModel::load(&config.urdf)?,
             calibration: config.calibration,
@@ -74,9 +80,14 @@ impl Arm for IdealArm {
         Clearances {
             environment: None,
             self_links: None,
+            parts: None,
         }
     }
     fn servo_torques(&self) -> [f64; CHANNELS] {
         [0.0; CHANNELS]
+    }
+    fn parts(&self) -> Vec<PartState> {
+        // `new` refuses parts.
+        Vec::new()
     }
 }

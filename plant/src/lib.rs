@@ -28,6 +28,6 @@ pub use error::{PlantError, PulseError};
 pub use geometry::{ArmGeometry, LinkGeometry, LinkShape};
 pub use ideal_arm::IdealArm;
 pub use part::{Part, PartShape, PartState};
-pub use plant::{Clearance, Clearances, Contact, DT, Limits, LinkPose, Plant};
+pub use plant::{Clearance, Clearances, Contact, DT, FINGER_LINKS, Limits, LinkPose, Plant, TABLE};
 pub use pose::Pose;
 pub use servo_datasheet::{ARM_SERVOS, ServoDatasheet, ServoModels};

@@ -5,6 +5,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::config::Shape;
 use crate::error::PlantError;
+use crate::plant::{check_pose, check_range};
 use crate::pose::Pose;
 
 /// Lightest part (kg): below a gram the solver's contact impulses throw it about.
@@ -90,31 +91,14 @@ impl Part {
     pub fn check(&self, index: usize) -> Result<(), PlantError> {
         let field = |what: &str| format!("parts[{index}] `{}` {what}", self.name);
         let range = |what: &str, value: f64, [min, max]: [f64; 2]| {
-            if value.is_finite() && (min..=max).contains(&value) {
-                Ok(())
-            } else {
-                Err(PlantError::OutOfRange {
-                    field: field(what),
-                    value,
-                    min,
-                    max,
-                })
-            }
+            check_range(&field(what), value, min, max)
         };
         range("mass", self.mass, [MIN_MASS, MAX_MASS])?;
         range("friction", self.friction, FRICTION_RANGE)?;
         for (what, v) in self.shape.sizes() {
             range(what, v, HALF_SIZE_RANGE)?;
         }
-        if !self.pose.is_finite() {
-            return Err(PlantError::OutOfRange {
-                field: field("pose"),
-                value: f64::NAN,
-                min: f64::MIN,
-                max: f64::MAX,
-            });
-        }
-        Ok(())
+        check_pose(&field("pose"), &self.pose)
     }
 }
 

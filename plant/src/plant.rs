@@ -97,6 +97,10 @@ pub struct Clearances {
     /// Closest pair of links not joined by a joint (the two fingers, which slide on one
     /// guide, are not counted).
     pub self_links: Option<Clearance>,
+    /// Closest robot link to a loose part: zero while the fingers hold one, so it is kept
+    /// apart from [`Clearances::environment`]. `None` without parts.
+    #[serde(default)]
+    pub parts: Option<Clearance>,
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -133,8 +137,12 @@ const G_OTHER_LINK: Group = Group::GROUP_9;
 const G_MOUNT: Group = Group::GROUP_10;
 const G_OBSTACLE: Group = Group::GROUP_11;
 
+/// The two finger links, as contacts and clearances name them.
+pub const FINGER_LINKS: [&str; 2] = ["finger_left", "finger_right"];
 /// The fingers slide on one guide: their touching is the gripper closed, not a collision.
-const FINGERS: (&str, &str) = ("finger_left", "finger_right");
+const FINGERS: (&str, &str) = (FINGER_LINKS[0], FINGER_LINKS[1]);
+/// The table's name in contacts and clearances.
+pub const TABLE: &str = "table";
 
 /// Link pairs that no joint motion within the URDF's limits brings together, left out of the
 /// narrow phase: within rapier's 2 cm prediction distance they would otherwise feed the solver
@@ -282,7 +290,8 @@ fn upright(shape: &Shape, pose: &Pose) -> Pose {
     }
 }
 
-fn check_range(field: &str, value: f64, min: f64, max: f64) -> Result<(), PlantError> {
+/// `value` within `min..=max` and finite, or the error naming `field`, the value and the range.
+pub(crate) fn check_range(field: &str, value: f64, min: f64, max: f64) -> Result<(), PlantError> {
     if value.is_finite() && value >= min && value <= max {
         Ok(())
     } else {
@@ -291,6 +300,20 @@ fn check_range(field: &str, value: f64, min: f64, max: f64) -> Result<(), PlantE
             value,
             min,
             max,
+        })
+    }
+}
+
+/// A pose with only finite entries, or the error naming `field`.
+pub(crate) fn check_pose(field: &str, pose: &Pose) -> Result<(), PlantError> {
+    if pose.is_finite() {
+        Ok(())
+    } else {
+        Err(PlantError::OutOfRange {
+            field: field.to_string(),
+            value: f64::NAN,
+            min: f64::MIN,
+            max: f64::MAX,
         })
     }
 }
@@ -569,7 +592,7 @@ impl Plant {
             check_range("table.thickness", table.thickness, 1e-3, 10.0)?;
             add_env(
                 &mut world,
-                "table",
+                TABLE,
                 ColliderBuilder::cuboid(
                     table.half_extents[0] as f32,
                     table.half_extents[1] as f32,
@@ -585,14 +608,7 @@ impl Plant {
         }
         for ob in &config.obstacles {
             let pose = upright(&ob.shape, &ob.pose);
-            if !pose.is_finite() {
-                return Err(PlantError::OutOfRange {
-                    field: format!("obstacle `{}` pose", ob.name),
-                    value: f64::NAN,
-                    min: f64::MIN,
-                    max: f64::MAX,
-                });
-            }
+            check_pose(&format!("obstacle `{}` pose", ob.name), &pose)?;
             add_env(
                 &mut world,
                 &ob.name,
@@ -1023,10 +1039,14 @@ impl Plant {
         };
         let robot: Vec<_> = self.robot_parts.iter().map(bounds).collect();
         let env: Vec<_> = self.env_parts.iter().map(|(p, _)| bounds(p)).collect();
+        let loose =
+            |&(_, j): &(usize, usize)| self.env_parts.get(j).is_some_and(|(p, _)| p.body.is_some());
+        let (part_pairs, fixed_pairs): (Vec<_>, Vec<_>) =
+            self.env_pairs.iter().copied().partition(loose);
+        let env_part = |j: usize| self.env_parts.get(j).map(|(p, _)| p);
         Clearances {
-            environment: self.closest(&self.env_pairs, &robot, &env, |j| {
-                self.env_parts.get(j).map(|(p, _)| p)
-            }),
+            environment: self.closest(&fixed_pairs, &robot, &env, env_part),
+            parts: self.closest(&part_pairs, &robot, &env, env_part),
             self_links: self.closest(&self.self_pairs, &robot, &robot, |j| {
                 self.robot_parts.get(j)
             }),

@@ -31,6 +31,7 @@
     table: 0xc9bfae,
     pedestal: 0x6f6f6f,
     obstacle: 0x4f7cc4,
+    part: 0x3aa655,
     contact: 0xff00ff,
     clearance: 0x00a86b,
     reference: 0x333333,
@@ -121,7 +122,9 @@
   const links = data.links.map((l) => {
     const group = new THREE.Group();
     for (const s of l.shapes) {
-      const m = meshOf(s.shape, l.name === "base_link" ? COLOURS.base : COLOURS.arm);
+      const colour = l.name === "base_link" ? COLOURS.base
+        : l.name.startsWith("part/") ? COLOURS.part : COLOURS.arm;
+      const m = meshOf(s.shape, colour);
       place(m, s.position, s.quaternion);
       group.add(m);
     }

@@ -5,6 +5,7 @@
 //! states the comparison in the quantity's units.
 
 pub mod analysis;
+mod parts;
 pub mod reference;
 mod tracking;
 
@@ -179,7 +180,7 @@ fn check_bench(s: &Scenario, log: &RunLog, v: &mut Verdict, notes: &mut Vec<Stri
 fn outcome(
     s: &Scenario,
     log: &RunLog,
-    contact_periods: usize,
+    (contact_periods, parts): (usize, parts::PartsOutcome),
     ok: bool,
     m: &mut BTreeMap<String, f64>,
 ) -> Outcome {
@@ -201,6 +202,10 @@ fn outcome(
         Outcome::FaultDetected
     } else if contact_periods > 0 {
         Outcome::Collision
+    } else if parts.dropped {
+        Outcome::PartDropped
+    } else if parts.fell {
+        Outcome::PartFell
     } else if ok {
         Outcome::Pass
     } else {
@@ -233,6 +238,7 @@ pub fn evaluate(s: &Scenario, mut log: RunLog) -> Result<RunRecord> {
     check_tolerances(s, &m, &mut verdict);
     check_bench(s, &log, &mut verdict, &mut notes);
     let mut metrics = BTreeMap::new();
+    let parts = parts::judge(s, &log, &mut verdict, &mut notes, &mut metrics);
     let mut paths = BTreeMap::new();
     if let Some(a) = &s.analysis {
         analysis::analyse(
@@ -269,7 +275,7 @@ pub fn evaluate(s: &Scenario, mut log: RunLog) -> Result<RunRecord> {
         notes.push(format!("contact {pair} in {n} steps"));
     }
     let ok = verdict.ok();
-    let actual = outcome(s, &log, m.contact_periods, ok, &mut metrics);
+    let actual = outcome(s, &log, (m.contact_periods, parts), ok, &mut metrics);
     let contact_as_expected = contact_matches(s, &log, &mut verdict);
     notes.extend(verdict.misses);
     if let Some(r) = &log.rejected {

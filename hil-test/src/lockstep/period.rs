@@ -2,14 +2,16 @@
 //! host's reading of the replies, the servo bytes through the board to the arm's steps, the
 //! sample.
 
+use std::collections::BTreeMap;
 use std::time::Duration;
 
 use anyhow::{Context, Result, bail};
 use lynx_firmware::link::{NotExecutedReason, Reply, State};
-use lynx_plant::{Clearance, DT};
+use lynx_plant::{Clearance, Contact, DT};
 
 use super::Run;
 use crate::record::{FirmwareState, Sample};
+use crate::scenario::parts::{self, PartContact};
 
 impl Run<'_> {
     /// One control period; returns the replies the host read.
@@ -137,7 +139,8 @@ impl Run<'_> {
     }
 
     /// Steps the board and the arm through the period; returns the contact points of the
-    /// step with the most contacts (world frame).
+    /// step with the most contacts (world frame), leaving out a part's contacts with the fingers
+    /// and the bench.
     fn drive_arm(&mut self) -> Result<Vec<[f64; 3]>> {
         let mut most = Vec::new();
         for _ in 0..self.steps_per_period {
@@ -155,16 +158,15 @@ impl Run<'_> {
                 );
             }
             let contacts = self.arm.contacts();
-            if contacts.len() > most.len() {
-                most = contacts.iter().map(|k| k.point).collect();
+            let env = &self.scenario.environment;
+            let (of_parts, collisions): (Vec<_>, Vec<_>) = contacts.into_iter().partition(|k| {
+                parts::classify(env, &k.body_a, &k.body_b) != PartContact::Collision
+            });
+            if collisions.len() > most.len() {
+                most = collisions.iter().map(|k| k.point).collect();
             }
-            for k in contacts {
-                *self
-                    .log
-                    .contacts
-                    .entry(format!("{} / {}", k.body_a, k.body_b))
-                    .or_insert(0) += 1;
-            }
+            count_pairs(&mut self.log.part_contacts, &of_parts);
+            count_pairs(&mut self.log.contacts, &collisions);
         }
         Ok(most)
     }
@@ -218,7 +220,17 @@ impl Run<'_> {
             gripper_opening: self.arm.gripper_opening(),
             contact_points,
             clearance_points,
+            parts: self.arm.parts(),
         });
+    }
+}
+
+/// One more step for each pair touching.
+fn count_pairs(counts: &mut BTreeMap<String, usize>, contacts: &[Contact]) {
+    for k in contacts {
+        *counts
+            .entry(format!("{} / {}", k.body_a, k.body_b))
+            .or_insert(0) += 1;
     }
 }
 

@@ -1,5 +1,5 @@
-//! The data of a run's 3D replay: the arm's URDF collision primitives, the environment, and
-//! per frame the links' world poses (the plant's URDF chain at the measured joints), the
+//! The data of a run's 3D replay: the arm's URDF collision primitives and the loose parts,
+//! the environment, and per frame the links' and parts' world poses (the plant's URDF chain at the measured joints), the
 //! firmware's state, the tracking error, contacts and the closest points, all in the world
 //! frame (table top at z = 0, arm base on the pedestal). [`crate::report::scenario_page`]
 //! embeds it in the scenario's page.
@@ -179,6 +179,11 @@ pub fn build(config: &PlantConfig, arm: &ArmGeometry, record: &RunRecord) -> Res
                 .map(|s| placed(s.shape, &s.origin))
                 .collect(),
         })
+        // The loose parts move like links, in the world frame.
+        .chain(config.parts.iter().map(|p| Link {
+            name: format!("part/{}", p.name),
+            shapes: vec![placed(p.shape.shape(), &Pose::IDENTITY)],
+        }))
         .collect();
     let environment = Environment {
         table: config.table,
@@ -191,6 +196,7 @@ pub fn build(config: &PlantConfig, arm: &ArmGeometry, record: &RunRecord) -> Res
             .collect(),
     };
     let samples = &record.samples;
+    let config_parts = &config.parts;
     let mut states: Vec<String> = Vec::new();
     let mut frames = Frames::default();
     for i in kept_frames(samples, MAX_FRAMES) {
@@ -202,11 +208,16 @@ pub fn build(config: &PlantConfig, arm: &ArmGeometry, record: &RunRecord) -> Res
         let poses = arm
             .link_poses(&config)
             .with_context(|| format!("placing the links at t = {:.3} s", s.t))?;
+        let parts = config_parts
+            .iter()
+            .enumerate()
+            .map(|(k, p)| s.parts.get(k).map_or(p.pose, |state| state.pose));
         frames.poses.push(
             poses
                 .iter()
-                .map(|p| {
-                    let w = base.compose(p);
+                .map(|p| base.compose(p))
+                .chain(parts)
+                .map(|w| {
                     let [x, y, z] = round3(w.translation);
                     let [qx, qy, qz, qw] = quaternion(&w).map(round);
                     [x, y, z, qx, qy, qz, qw]
@@ -304,6 +315,7 @@ mod tests {
             gripper_opening: 0.0,
             contact_points: Vec::new(),
             clearance_points: None,
+            parts: Vec::new(),
         }
     }
 

@@ -27,6 +27,7 @@ const BASE: RGBColor = RGBColor(0x8a, 0x8a, 0x8a);
 const TABLE: RGBColor = RGBColor(0xc9, 0xbf, 0xae);
 const PEDESTAL: RGBColor = RGBColor(0x6f, 0x6f, 0x6f);
 const OBSTACLE: RGBColor = RGBColor(0x4f, 0x7c, 0xc4);
+const PART: RGBColor = RGBColor(0x3a, 0xa6, 0x55);
 const CONTACT: RGBColor = RGBColor(0xff, 0x00, 0xff);
 const MEASURED: RGBColor = RGBColor(0x1f, 0x77, 0xb4);
 const REFERENCE: RGBColor = RGBColor(0x33, 0x33, 0x33);
@@ -251,7 +252,12 @@ fn scene_faces(replay: &Replay, frame: Option<usize>) -> (Vec<Face>, Vec<Face>) 
     if let Some(poses) = frame.and_then(|i| replay.frames.poses.get(i)) {
         for (link, p) in replay.links.iter().zip(poses) {
             let world = pose_from([p[0], p[1], p[2]], [p[3], p[4], p[5], p[6]]);
-            let colour = if link.name == "base_link" { BASE } else { ARM };
+            let colour = match link.name.as_str() {
+                "base_link" => BASE,
+                // The loose parts ride along as links named part/NAME.
+                name if name.starts_with("part/") => PART,
+                _ => ARM,
+            };
             for s in &link.shapes {
                 faces(&s.shape, &world.compose(&pose_of(s)), colour, &mut out);
             }

@@ -214,6 +214,7 @@ impl Scenario {
                 pose: lynx_plant::Pose::from_translation(o.position),
             })
             .collect();
+        c.parts = self.environment.parts.iter().map(|p| p.part()).collect();
         c.start = self.plant.start;
         if let Some(models) = self.plant.servo_model {
             c.servos = models.models();

@@ -9,6 +9,7 @@
 
 mod convert;
 pub mod faults;
+pub mod parts;
 mod validate;
 
 use std::path::{Path, PathBuf};
@@ -19,6 +20,7 @@ use lynx_plant::Shape;
 use serde::{Deserialize, Serialize};
 
 use crate::record::Outcome;
+pub use parts::{PartEntry, PlaceTarget};
 
 /// A whole scenario file.
 #[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
@@ -32,7 +34,8 @@ pub struct Scenario {
     /// Longer explanation for the report.
     #[serde(default)]
     pub description: String,
-    /// `pass`, `preflight_reject`, `collision` or `fault_detected`.
+    /// `pass`, `preflight_reject`, `collision`, `fault_detected`, `part_dropped` or
+    /// `part_fell`.
     pub expected: Expected,
     /// For `expected = "collision"` (or a fault that is a first contact): the pair that
     /// must touch, as contacts name it (`"finger_left / table"`; either order).
@@ -79,6 +82,10 @@ pub enum Expected {
     /// An injected fault is detected (by the firmware, or by the host for a reset) within
     /// `faults.detect_within_ticks`, and the arm is held.
     FaultDetected,
+    /// A part the fingers held slips out of them before it is let go.
+    PartDropped,
+    /// A part let go where it cannot stand falls: it ends tipped or below its place target.
+    PartFell,
 }
 
 impl Expected {
@@ -89,7 +96,14 @@ impl Expected {
             Expected::PreflightReject => Outcome::PreflightReject,
             Expected::Collision => Outcome::Collision,
             Expected::FaultDetected => Outcome::FaultDetected,
+            Expected::PartDropped => Outcome::PartDropped,
+            Expected::PartFell => Outcome::PartFell,
         }
+    }
+
+    /// Whether the outcome is judged on the parts.
+    pub fn is_about_parts(self) -> bool {
+        matches!(self, Expected::PartDropped | Expected::PartFell)
     }
 }
 
@@ -119,6 +133,8 @@ pub struct Environment {
     pub floor_keep_out: bool,
     /// Obstacles.
     pub obstacles: Vec<ObstacleEntry>,
+    /// Loose parts for the gripper.
+    pub parts: Vec<PartEntry>,
 }
 
 impl Default for Environment {
@@ -127,6 +143,7 @@ impl Default for Environment {
             table: true,
             floor_keep_out: true,
             obstacles: Vec::new(),
+            parts: Vec::new(),
         }
     }
 }
@@ -285,6 +302,11 @@ pub struct Tolerances {
     pub limit_excursion: f64,
     /// Largest measured joint speed over its limit (ratio).
     pub speed_ratio: f64,
+    /// Farthest a part may end from its place target (m).
+    pub place_position: f64,
+    /// Largest angle between a part's final orientation and its place target's (rad); a
+    /// part tipped further is not upright.
+    pub place_orientation: f64,
 }
 
 impl Default for Tolerances {
@@ -299,6 +321,8 @@ impl Default for Tolerances {
             min_clearance: 0.005,
             limit_excursion: 0.001,
             speed_ratio: 1.05,
+            place_position: 0.005,
+            place_orientation: 0.1,
         }
     }
 }

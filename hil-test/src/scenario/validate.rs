@@ -8,7 +8,7 @@ use lynx_firmware::trajectory::Motion;
 
 use super::{Analysis, Expected, Scenario};
 
-fn range(key: &str, value: f64, lo: f64, hi: f64) -> Result<()> {
+pub(super) fn range(key: &str, value: f64, lo: f64, hi: f64) -> Result<()> {
     if !(value.is_finite() && value >= lo && value <= hi) {
         bail!("`{key}` = {value} is out of range: allowed {lo} ..= {hi}");
     }
@@ -48,6 +48,7 @@ impl Scenario {
             1000.0,
         )?;
         self.validate_plant()?;
+        self.validate_parts()?;
         self.validate_tolerances()?;
         self.validate_motions()?;
         self.validate_expectations()
@@ -82,6 +83,13 @@ impl Scenario {
         range("tolerances.position_max", t.position_max, 0.0, 1.0)?;
         range("tolerances.orientation_max", t.orientation_max, 0.0, 4.0)?;
         range("tolerances.min_clearance", t.min_clearance, -1.0, 1.0)?;
+        range("tolerances.place_position", t.place_position, 0.0, 1.0)?;
+        range(
+            "tolerances.place_orientation",
+            t.place_orientation,
+            0.0,
+            3.2,
+        )?;
         Ok(())
     }
 

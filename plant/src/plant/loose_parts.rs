@@ -89,7 +89,7 @@ pub(super) fn insert(
             .static_contact_softness
             .natural_frequency = GRIP_CONTACT_HZ;
         for (handle, name) in names.iter() {
-            if [FINGERS.0, FINGERS.1, "table"].contains(&name.as_str())
+            if [FINGERS.0, FINGERS.1, TABLE].contains(&name.as_str())
                 && let Some(co) = world.colliders.get_mut(*handle)
             {
                 co.set_friction(PAD_FRICTION);

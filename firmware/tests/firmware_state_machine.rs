@@ -98,7 +98,6 @@ impl Bench {
             id: 0,
             request: Request::Tick {
                 seq: self.seq,
-                time_us: u64::from(self.seq) * 20_000,
                 feedback: None,
             },
         };
@@ -342,7 +341,6 @@ fn non_finite_feedback_is_a_typed_fault_with_the_servos_held() {
         id: 0,
         request: Request::Tick {
             seq: b.seq,
-            time_us: 0,
             feedback: Some([0.0, f32::NAN, 0.0, 0.0, 0.0]),
         },
     };
@@ -410,7 +408,6 @@ fn feedback_before_the_first_move_is_adopted_as_the_starting_position() {
         id: 0,
         request: Request::Tick {
             seq: b.seq,
-            time_us: 0,
             feedback: Some([0.1, 0.2, -0.3, 0.4, 0.5]),
         },
     };
@@ -434,7 +431,6 @@ fn feedback_far_from_the_command_is_a_tracking_fault() {
         id: 0,
         request: Request::Tick {
             seq: b.seq,
-            time_us: 0,
             feedback: Some([0.0; 5]),
         },
     };

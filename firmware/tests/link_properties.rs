@@ -12,7 +12,6 @@ fn sample(i: usize, id: u16) -> Envelope {
         0 => Request::Start,
         1 => Request::Tick {
             seq: u32::from(id) * 3,
-            time_us: u64::from(id) * 20_000,
             feedback: Some([0.1, -0.2, 0.3, 0.0, 1.5]),
         },
         2 => Request::Configure(lynx_firmware::link::Configuration {
@@ -191,10 +190,9 @@ proptest! {
     fn arbitrary_ticks_round_trip_bit_for_bit(
         id in any::<u16>(),
         seq in any::<u32>(),
-        time_us in any::<u64>(),
         feedback in proptest::option::of(proptest::array::uniform5(any::<f32>())),
     ) {
-        let e = Envelope { id, request: Request::Tick { seq, time_us, feedback } };
+        let e = Envelope { id, request: Request::Tick { seq, feedback } };
         let sent = frame(&e);
         prop_assert!(!sent.is_empty() && sent.len() <= MAX_REQUEST_FRAME_LEN);
         let mut decoder = Decoder::<MAX_FRAME_LEN>::new();

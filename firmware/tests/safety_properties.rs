@@ -909,11 +909,7 @@ impl<T: Real> Bench<T> {
         let before = self.fw.state();
         let env = Envelope {
             id: 0,
-            request: Request::Tick {
-                seq,
-                time_us: u64::from(seq) * 20_000,
-                feedback,
-            },
+            request: Request::Tick { seq, feedback },
         };
         let (replies, cmds) = self.poll(&Self::frame(&env), None)?;
         let statuses: Vec<_> = replies

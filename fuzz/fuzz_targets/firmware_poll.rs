@@ -369,7 +369,6 @@ fuzz_target!(|data: &[u8]| {
                 id: 0,
                 request: Request::Tick {
                     seq,
-                    time_us: u64::from(seq) * 20_000,
                     feedback,
                 },
             });

@@ -14,7 +14,7 @@ fn host_frames_reach_the_in_process_firmware_and_replies_come_back() {
             protocol: PROTOCOL_VERSION,
         })
         .unwrap();
-    host.tick(0.0, None).unwrap();
+    host.tick(None).unwrap();
     let out = port.period(&host.take()).unwrap();
     let replies = host.replies(&out.host);
     assert_eq!(replies[0], Reply::Ack { id });

@@ -52,7 +52,6 @@ pub enum Field {
     MinUs,
     MaxUs,
     // Ticks and the running loop.
-    TickTime,
     Feedback,
     QCommand,
     QdotCommand,
@@ -98,7 +97,6 @@ impl Field {
             Field::MmPerUs => "mm_per_us",
             Field::MinUs => "min_us",
             Field::MaxUs => "max_us",
-            Field::TickTime => "time_us",
             Field::Feedback => "feedback",
             Field::QCommand => "q_cmd",
             Field::QdotCommand => "qdot_cmd",

@@ -65,12 +65,11 @@ pub enum Request {
     EmergencyStop,
     /// Clears a latched fault (state Faulted -> Idle) once its cause has gone.
     ClearFault,
-    /// One control period: the host's clock, and joint feedback if it has some.
+    /// One control period, and joint feedback if the host has some. The firmware's clock is
+    /// the ticks themselves (one per control period), so no host time is sent.
     Tick {
         /// Increments by one per tick; a gap is a missed tick.
         seq: u32,
-        /// Host time (us).
-        time_us: u64,
         /// Measured joint angles (rad), when the host measures them.
         feedback: Option<[f32; JOINTS]>,
     },

@@ -14,7 +14,6 @@ const TAG: usize = 1;
 const U8: usize = 1;
 const U16: usize = 3;
 const U32: usize = 5;
-const U64: usize = 10;
 const F32: usize = 4;
 const VEC3: usize = 3 * F32;
 const JOINTS: usize = crate::robot::JOINTS * F32;
@@ -46,7 +45,7 @@ const REQUEST: usize = TAG
     + max(
         max(U16, MOTION + LOAD_OPTIONS),
         max(
-            U32 + U64 + TAG + JOINTS,
+            U32 + TAG + JOINTS,
             max(CONFIGURATION, max(TAG, CALIBRATION)),
         ),
     );

@@ -176,12 +176,10 @@ fn requests() -> Vec<Request> {
         Request::ClearFault,
         Request::Tick {
             seq: 7,
-            time_us: 140_000,
             feedback: None,
         },
         Request::Tick {
             seq: u32::MAX,
-            time_us: u64::MAX,
             feedback: Some([0.1, 0.2, 0.3, 0.4, 0.5]),
         },
         Request::Configure(Configuration::default()),

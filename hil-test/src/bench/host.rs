@@ -53,15 +53,13 @@ impl Host {
     }
 
     /// Queues the tick of the next period.
-    pub fn tick(&mut self, time: f64, feedback: Option<[f32; 5]>) -> Result<()> {
+    pub fn tick(&mut self, feedback: Option<[f32; 5]>) -> Result<()> {
         self.seq += 1;
         self.ticks_sent += 1;
-        let time_us = (time * 1e6).round() as u64;
         self.push(&Envelope {
             id: 0,
             request: Request::Tick {
                 seq: self.seq,
-                time_us,
                 feedback,
             },
         })

@@ -71,7 +71,7 @@ impl Run<'_> {
             .feedback
             .then(|| self.arm.joint_angles().map(|x| x as f32));
         if self.schedule.ticking(self.t) {
-            self.host.tick(self.t, feedback)?;
+            self.host.tick(feedback)?;
         }
         Ok(self.host.take())
     }

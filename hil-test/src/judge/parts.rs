@@ -8,6 +8,7 @@ use std::collections::BTreeMap;
 use lynx_plant::{PartShape, Pose};
 
 use super::Verdict;
+use super::reference::angle_between;
 use crate::lockstep::RunLog;
 use crate::record::Sample;
 use crate::scenario::parts::{PartContact, classify};
@@ -77,7 +78,7 @@ pub(super) fn judge(
         // A cylinder's turn about its own axis is not seen.
         let angle = match entry.shape {
             PartShape::Cylinder { .. } => tilt,
-            PartShape::Box { .. } => rotation_angle(&last.pose, &goal),
+            PartShape::Box { .. } => angle_between(&last.pose.rotation, &goal.rotation),
         };
         metrics.insert(format!("part_{}_place_error_m", entry.name), distance);
         metrics.insert(format!("part_{}_place_angle_rad", entry.name), angle);
@@ -131,16 +132,6 @@ fn distance(a: &Pose, b: &Pose) -> f64 {
         .sqrt()
 }
 
-/// The angle of the rotation taking `b`'s orientation to `a`'s (rad), from the trace of
-/// R_a R_b^T.
-fn rotation_angle(a: &Pose, b: &Pose) -> f64 {
-    let trace: f64 = (0..3)
-        .flat_map(|i| (0..3).map(move |k| (i, k)))
-        .map(|(i, k)| a.rotation[i][k] * b.rotation[i][k])
-        .sum();
-    (0.5 * (trace - 1.0)).clamp(-1.0, 1.0).acos()
-}
-
 /// The angle between a part's own vertical and the world's (rad).
 fn tilt(p: &Pose) -> f64 {
     p.rotation[2][2].clamp(-1.0, 1.0).acos()
@@ -162,7 +153,11 @@ mod tests {
     fn angles_of_a_part_tipped_about_a_horizontal_axis() {
         let tipped = turned_about_x(0.3);
         assert!((tilt(&tipped) - 0.3).abs() < 1e-12);
-        assert!((rotation_angle(&tipped, &turned_about_x(0.0)) - 0.3).abs() < 1e-12);
-        assert!((rotation_angle(&tipped, &turned_about_x(-0.2)) - 0.5).abs() < 1e-12);
+        assert!(
+            (angle_between(&tipped.rotation, &turned_about_x(0.0).rotation) - 0.3).abs() < 1e-12
+        );
+        assert!(
+            (angle_between(&tipped.rotation, &turned_about_x(-0.2).rotation) - 0.5).abs() < 1e-12
+        );
     }
 }

@@ -2,7 +2,7 @@
 //!
 //! `no_std`, no heap, no `unsafe`, generic over the scalar (`f32`, `f64`, fixed point).
 //! Layers, from the bottom: the robot description ([`robot`]), kinematics ([`fk`],
-//! [`jacobian`], [`twist`], [`ik`], [`singularity`]), motion ([`orientation`], [`motion`],
+//! [`jacobian`], [`twist`], [`ik`], [`singularity`]), statics ([`gravity`], [`sag`]), motion ([`orientation`], [`motion`],
 //! [`trajectory`], [`preflight`], [`control`]), and the wires ([`servo`], [`link`], and the
 //! bench's [`lockstep`] over one serial line, with the [`stopwatch`] that measures a period by
 //! phase).
@@ -31,6 +31,7 @@ pub use nalgebra;
 pub mod control;
 pub mod firmware;
 pub mod fk;
+pub mod gravity;
 pub mod ik;
 pub mod jacobian;
 pub mod link;
@@ -39,6 +40,7 @@ pub mod motion;
 pub mod orientation;
 pub mod preflight;
 pub mod robot;
+pub mod sag;
 pub mod scalar;
 pub mod servo;
 pub mod singularity;

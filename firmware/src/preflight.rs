@@ -19,6 +19,7 @@ use crate::ik::{IkConfig, IkError, solve as ik_solve};
 use crate::jacobian::jacobian;
 use crate::link::{Aabb, Check, KeepOut, PreflightFailure};
 use crate::robot::{JOINTS, Joints, Robot};
+use crate::sag::Sag;
 use crate::scalar::{Real, from_f32, from_f64, to_f32};
 use crate::trajectory::{Motion, Sample, Trajectory, TrajectoryError};
 use crate::twist::{SolverConfig, Workspace, solve as twist_solve};
@@ -45,6 +46,9 @@ pub struct PreflightConfig<T: Real> {
     pub clearance: T,
     /// IK tolerances.
     pub ik: IkConfig<T>,
+    /// The servos' load model: with it, every sample's gravity torques must stay within the
+    /// servos' stall torques.
+    pub sag: Option<Sag<T>>,
 }
 
 impl<T: Real> Default for PreflightConfig<T> {
@@ -58,6 +62,7 @@ impl<T: Real> Default for PreflightConfig<T> {
             keep_out: KeepOut::default(),
             clearance: from_f64(0.02),
             ik: IkConfig::default(),
+            sag: None,
         }
     }
 }
@@ -287,6 +292,16 @@ pub fn run<T: Real>(
                     limit: to_f32(limit),
                 });
             }
+        }
+        if let Some(o) = config.sag.as_ref().and_then(|s| s.overload(robot, &q)) {
+            return Err(PreflightFailure {
+                check: Check::Load,
+                t: tf,
+                joint: Some(o.joint as u8),
+                point: None,
+                value: to_f32(o.torque),
+                limit: to_f32(o.limit),
+            });
         }
         if k == 0 {
             start = q;

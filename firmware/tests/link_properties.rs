@@ -21,6 +21,7 @@ fn sample(i: usize, id: u16) -> Envelope {
                 floor_z: Some(0.0),
                 boxes: heapless::Vec::new(),
             },
+            gravity: Some(lynx_firmware::gravity::GravityModel::LYNX),
         }),
         3 => Request::Query(QueryKind::Counters),
         _ => Request::Hello { protocol: id },

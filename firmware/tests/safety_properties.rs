@@ -405,6 +405,7 @@ fn configuration() -> BoxedStrategy<Configuration> {
                 control_period_us,
                 watchdog_ticks,
                 keep_out,
+                gravity: None,
             },
         )
         .boxed()
@@ -445,6 +446,7 @@ fn calibration() -> BoxedStrategy<Calibration> {
                     direction,
                     min_us,
                     max_us,
+                    holding: None,
                 };
             }
             Calibration {

@@ -18,7 +18,8 @@ use lynx_firmware::motion::{
     TimeScaling,
 };
 use lynx_firmware::robot::RobotDescription;
-use lynx_firmware::servo::Calibration;
+use lynx_firmware::gravity::GravityModel;
+use lynx_firmware::servo::{Calibration, Holding};
 
 const LYNX: RobotDescription = RobotDescription::LYNX;
 /// Periods per input at most: enough for motions to run to their end.
@@ -184,6 +185,13 @@ fn configuration(u: &mut Unstructured) -> Result<Configuration> {
             },
             boxes,
         },
+        gravity: if u.arbitrary()? {
+            // The arm's own model with a payload, at times beyond what the servos hold or
+            // outside the accepted range (refused).
+            Some(GravityModel::LYNX.with_payload(num(u, -0.5, 6.0)?))
+        } else {
+            None
+        },
     })
 }
 
@@ -191,6 +199,13 @@ fn configuration(u: &mut Unstructured) -> Result<Configuration> {
 fn calibration(u: &mut Unstructured) -> Result<Calibration> {
     let mut cal = Calibration::LEGEND;
     for j in cal.joints.iter_mut() {
+        if u.arbitrary()? {
+            j.holding = Some(Holding {
+                compliance: num(u, -0.01, 0.2)?,
+                deadband_us: num(u, -1.0, 60.0)?,
+                stall_torque: num(u, 0.0, 3.0)?,
+            });
+        }
         if u.arbitrary()? {
             j.channel = u.int_in_range(0..=33)?;
             j.zero_us = num(u, 1300.0, 1600.0)?;

@@ -191,10 +191,11 @@ pub enum PlantSpeed {
     Reference,
     /// Steps with no contact point within 1 cm run one substep (of more sweeps), about 1.5x
     /// faster; steps near a contact run as [`PlantSpeed::Reference`] does. Free motion is
-    /// integrated more coarsely: the shipped scenarios' judged position RMS moves by up to
-    /// about 0.3 mm (1.2 mm where latency jitter is injected) and their max by up to 1.6 mm
-    /// (4.6 mm), with the same pairs in contact (`lynx-hil bench --agreement`). For quick
-    /// exploration, not for the judged figures.
+    /// integrated more coarsely: the judged position RMS of the shipped scenarios that touch
+    /// nothing moves by up to about 0.4 mm (1.2 mm where latency jitter is injected) and
+    /// their max by up to 1.6 mm (4.6 mm); the scenarios that collide touch the same pairs,
+    /// after which their figures part by centimetres (`lynx-hil bench --agreement`). For
+    /// quick exploration, not for the judged figures.
     Fast,
 }
 
@@ -236,7 +237,17 @@ pub struct PlantConfig {
     /// Whether free motion takes the cheaper step (default: no).
     #[serde(default)]
     pub speed: PlantSpeed,
+    /// Mass (kg) held rigidly at the tool point, the origin of the URDF link `tool` (the
+    /// gripper centre), as if clamped in the fingers: gravity on it loads the servos and it
+    /// adds to the hand's inertia. It has no collider. 0 (the default) for none; at most
+    /// [`MAX_PAYLOAD`]. The ideal arm refuses a payload, having no dynamics to carry it.
+    #[serde(default)]
+    pub payload: f64,
 }
+
+/// Heaviest payload (kg): as heavy as the heaviest loose part, far past what the elbow holds
+/// at full reach (about 0.32 kg), so overload can be studied without absurd masses.
+pub const MAX_PAYLOAD: f64 = crate::part::MAX_MASS;
 
 /// Two sweeps converge the coupled shoulder and elbow motors within two substeps as well as
 /// four substeps of one sweep did (the servo tests hold with either).
@@ -271,6 +282,7 @@ impl Default for PlantConfig {
             solver_iterations: 2,
             pgs_iterations: default_pgs_iterations(),
             speed: PlantSpeed::default(),
+            payload: 0.0,
         }
     }
 }

@@ -89,6 +89,14 @@ pub enum PlantError {
         /// How many parts were given.
         count: usize,
     },
+    /// A payload given to an arm without physics, which has no gravity or torques to feel it.
+    #[error(
+        "the ideal arm has no physics: its {mass} kg payload needs the plant (`[plant] physics = true`)"
+    )]
+    PayloadNeedsPhysics {
+        /// The payload given (kg).
+        mass: f64,
+    },
 }
 
 /// Error of [`crate::Plant::set_pulses`].

@@ -4,10 +4,10 @@
 
 use crate::arm::Arm;
 use crate::arm_model::ArmModel;
-use crate::config::{CHANNELS, JOINTS, PhysicalCalibration, PlantConfig};
+use crate::config::{CHANNELS, JOINTS, MAX_PAYLOAD, PhysicalCalibration, PlantConfig};
 use crate::error::{PlantError, PulseError};
 use crate::part::PartState;
-use crate::plant::{Clearances, Contact, DT};
+use crate::plant::{Clearances, Contact, DT, check_range};
 use crate::pose::Pose;
 
 /// The arm of the seed's simulations: joints follow the pulses exactly.
@@ -21,11 +21,19 @@ pub struct IdealArm {
 }
 
 impl IdealArm {
-    /// An ideal arm of `config`'s URDF and calibration, standing at `config.start`.
+    /// An ideal arm of `config`'s URDF and calibration, standing at `config.start`. Loose
+    /// parts and a payload are refused: without dynamics nothing could move or feel them.
     pub fn new(config: &PlantConfig) -> Result<Self, PlantError> {
         if !config.parts.is_empty() {
             return Err(PlantError::PartsNeedPhysics {
                 count: config.parts.len(),
+            });
+        }
+        // A bad value is named as such, as the plant names it, before the arm's own refusal.
+        check_range("payload", config.payload, 0.0, MAX_PAYLOAD)?;
+        if config.payload > 0.0 {
+            return Err(PlantError::PayloadNeedsPhysics {
+                mass: config.payload,
             });
         }
         Ok(IdealArm {

@@ -21,8 +21,8 @@ pub mod servo_datasheet;
 pub use arm::Arm;
 pub use arm_model::ArmModel;
 pub use config::{
-    CHANNELS, JOINTS, Obstacle, PhysicalCalibration, PlantConfig, PlantSpeed, ServoModel, Shape,
-    Table,
+    CHANNELS, JOINTS, MAX_PAYLOAD, Obstacle, PhysicalCalibration, PlantConfig, PlantSpeed,
+    ServoModel, Shape, Table,
 };
 pub use error::{PlantError, PulseError};
 pub use geometry::{ArmGeometry, LinkGeometry, LinkShape};

@@ -8,7 +8,7 @@ use rapier3d::prelude::*;
 use rapier3d_urdf::{UrdfLoaderOptions, UrdfMultibodyOptions, UrdfRobot, urdf_rs};
 use serde::{Deserialize, Serialize};
 
-use crate::config::{CHANNELS, JOINTS, PlantConfig, PlantSpeed, Shape};
+use crate::config::{CHANNELS, JOINTS, MAX_PAYLOAD, PlantConfig, PlantSpeed, Shape};
 use crate::error::{PlantError, PulseError};
 use crate::kinematics::{ARM_JOINTS, BASE_LINK, Chain, FINGER_JOINTS, TOOL_LINK};
 use crate::pose::Pose;
@@ -318,6 +318,38 @@ pub(crate) fn check_pose(field: &str, pose: &Pose) -> Result<(), PlantError> {
     }
 }
 
+/// Radius (m) of the sphere a payload's inertia is taken as: a 2 cm ball, about what a
+/// gripper this size holds. (Its inertia about the hand is nearly all `m r^2` of the lever.)
+const PAYLOAD_RADIUS: f64 = 0.01;
+
+/// Adds `mass` (kg), a small sphere centred on `tool_in_world` (the world tool point at the
+/// bodies' current pose), to the mass properties of `body`, the tool's parent link.
+///
+/// The point goes into the body's frame through the body's actual pose rather than the URDF's
+/// joint offset: rapier's body frame is the link frame only while the loader has not merged
+/// links into it. The URDF's inertial is kept: the loader gave it to the body as additional
+/// mass properties (its colliders have no density), which setting new ones would replace.
+fn add_payload(
+    world: &mut PhysicsWorld,
+    body: RigidBodyHandle,
+    tool_in_world: [f64; 3],
+    mass: f64,
+) {
+    let Some(rb) = world.bodies.get_mut(body) else {
+        return;
+    };
+    let [x, y, z] = tool_in_world.map(|v| v as f32);
+    let point = rb.position().inverse_transform_point(Vector::new(x, y, z));
+    let inertia = (0.4 * mass * PAYLOAD_RADIUS * PAYLOAD_RADIUS) as f32;
+    let payload = MassProperties::new(point, mass as f32, Vector::splat(inertia));
+    let link = match rb.mass_properties().additional_local_mprops.as_deref() {
+        Some(RigidBodyAdditionalMassProps::MassProps(m)) => *m,
+        // The loader gives a link without an inertial none, and never a bare mass.
+        _ => MassProperties::default(),
+    };
+    rb.set_additional_mass_properties(link + payload, true);
+}
+
 fn pair(a: &str, b: &str) -> (String, String) {
     if a <= b {
         (a.to_string(), b.to_string())
@@ -339,6 +371,7 @@ impl Plant {
             100.0,
         )?;
         check_range("pgs_iterations", config.pgs_iterations as f64, 1.0, 100.0)?;
+        check_range("payload", config.payload, 0.0, MAX_PAYLOAD)?;
         let base_in_world = Pose::from_translation([0.0, 0.0, config.pedestal_height]);
         let options = UrdfLoaderOptions {
             make_roots_fixed: true,
@@ -631,6 +664,15 @@ impl Plant {
             .ok_or(PlantError::MissingLink {
                 link: tool_parent_name,
             })?;
+        if config.payload > 0.0 {
+            let tool_in_world = base_in_world.compose(&chain.tool_pose(&config.start)?);
+            add_payload(
+                &mut world,
+                tool_body,
+                tool_in_world.translation,
+                config.payload,
+            );
+        }
 
         let mut pulses = [0.0; CHANNELS];
         for (i, p) in pulses.iter_mut().enumerate().take(JOINTS) {

@@ -30,6 +30,7 @@ use heapless::Deque;
 use crate::control::{
     Command as ControlCommand, ControlConfig, ControlError, Tracker, TrackerKind,
 };
+use crate::gravity::Gravity;
 use crate::link::{
     Configuration, Counters, Decoder, Envelope, FIRMWARE_VERSION, Fault, Field, LoadOptions,
     MAX_FRAME_LEN, MAX_REPLY_FRAME_LEN, NackReason, NotExecutedReason, PROTOCOL_VERSION,
@@ -38,6 +39,7 @@ use crate::link::{
 };
 use crate::preflight::{Plan, PreflightConfig, run as preflight};
 use crate::robot::{JOINTS, Joints, Robot, RobotDescription, RobotError};
+use crate::sag::Sag;
 use crate::scalar::{Real, from_f32, from_f64, is_finite, to_f32};
 use crate::servo::{
     Calibration, CalibrationError, Channel, ChannelMove, Command as ServoCommand, GripperTarget,
@@ -160,6 +162,8 @@ pub struct Firmware<T: Real> {
     outputs_on: bool,
     loaded: Option<Loaded<T>>,
     running: Option<Running<T>>,
+    /// The servos' sag under gravity, when the host gave a gravity model.
+    sag: Option<Sag<T>>,
     held: bool,
     last_fault: Option<Fault>,
     last_preflight: Option<PreflightFailure>,
@@ -205,6 +209,7 @@ impl<T: Real> Firmware<T> {
             outputs_on: false,
             loaded: None,
             running: None,
+            sag: None,
             held: false,
             last_fault: None,
             last_preflight: None,
@@ -388,12 +393,8 @@ impl<T: Real> Firmware<T> {
         // its S would stretch the whole group, and without S it would snap across.
         let gripper: Option<GripperTarget<T>> = None;
         let speeds = self.robot.max_speed;
-        let mv = if cmd.step {
-            self.servo_q = cmd.q;
-            let back = self.stopwatch.enter(Phase::WireOut);
-            let mv = self.servos.arm_move(&cmd.q, Some(&speeds), gripper);
-            self.stopwatch.enter(back);
-            mv
+        let (target, limits) = if cmd.step {
+            (cmd.q, Some(&speeds))
         } else {
             // Lead the servos' latency: the commanded joints extrapolated `lead` ahead, inside
             // the limits; the extrapolation accelerates too, so the sent targets are kept
@@ -410,12 +411,14 @@ impl<T: Real> Firmware<T> {
             } else {
                 led
             };
-            self.servo_q = target;
-            let back = self.stopwatch.enter(Phase::WireOut);
-            let mv = self.servos.arm_move(&target, None, gripper);
-            self.stopwatch.enter(back);
-            mv
+            (target, None)
         };
+        self.servo_q = target;
+        // One call site: the sag model is not inlined twice into `poll`.
+        let sent = self.sag_compensated(&target);
+        let back = self.stopwatch.enter(Phase::WireOut);
+        let mv = self.servos.arm_move(&sent, limits, gripper);
+        self.stopwatch.enter(back);
         match mv {
             Ok(mv) => {
                 let time_ms = if cmd.step {
@@ -513,6 +516,22 @@ impl<T: Real> Firmware<T> {
         }
     }
 
+    /// The joints to send for the servos to rest at `q`: `q` itself without a gravity model.
+    fn sag_compensated(&self, q: &Joints<T>) -> Joints<T> {
+        self.sag.as_ref().map_or(*q, |s| s.command(&self.robot, q))
+    }
+
+    /// Rebuilds the sag model after the configuration or the calibration changed.
+    fn update_sag(&mut self) {
+        // The configuration was validated, so its model converts.
+        self.sag = self
+            .config
+            .gravity
+            .as_ref()
+            .and_then(|g| Gravity::new(g).ok())
+            .map(|g| Sag::new(g, &self.servos));
+    }
+
     fn preflight_config(&self, options: &LoadOptions) -> PreflightConfig<T> {
         let stretch = if options.may_slow_down {
             T::one() / ControlConfig::<T>::new(self.period).min_scale
@@ -525,6 +544,7 @@ impl<T: Real> Firmware<T> {
             speed_scale: from_f32(options.speed_scale),
             max_time_stretch: stretch,
             keep_out: self.config.keep_out.clone(),
+            sag: self.sag,
             ..PreflightConfig::default()
         }
     }

@@ -102,6 +102,7 @@ impl<T: Real> Firmware<T> {
         }
         self.period = T::of_micros(c.control_period_us);
         self.config = c.clone();
+        self.update_sag();
         self.answer(id, kind, Reply::Ack { id }, host);
     }
 
@@ -115,6 +116,7 @@ impl<T: Real> Firmware<T> {
         match Servos::new(cal) {
             Ok(s) => {
                 self.servos = s;
+                self.update_sag();
                 self.answer(id, kind, Reply::Ack { id }, host);
             }
             Err(e) => self.nack(id, kind, NackReason::InvalidConfiguration(e.into()), host),

@@ -5,6 +5,7 @@ use core::fmt;
 
 use serde::{Deserialize, Serialize};
 
+use crate::gravity::{GravityError, GravityField, SegmentName};
 use crate::servo::{CalibrationError, CalibrationField};
 use crate::trajectory::{MIN_AXIS_DISTANCE, Parameter, TrajectoryError};
 
@@ -51,6 +52,14 @@ pub enum Field {
     MmPerUs,
     MinUs,
     MaxUs,
+    Compliance,
+    DeadbandUs,
+    StallTorque,
+    // Gravity model (the index is the segment: 0 upper arm, 1 forearm, 2 hand).
+    Mass,
+    Along,
+    Offset,
+    Payload,
     // Ticks and the running loop.
     Feedback,
     QCommand,
@@ -97,6 +106,13 @@ impl Field {
             Field::MmPerUs => "mm_per_us",
             Field::MinUs => "min_us",
             Field::MaxUs => "max_us",
+            Field::Compliance => "holding.compliance",
+            Field::DeadbandUs => "holding.deadband_us",
+            Field::StallTorque => "holding.stall_torque",
+            Field::Mass => "gravity.mass",
+            Field::Along => "gravity.along",
+            Field::Offset => "gravity.offset",
+            Field::Payload => "gravity.payload",
             Field::Feedback => "feedback",
             Field::QCommand => "q_cmd",
             Field::QdotCommand => "qdot_cmd",
@@ -304,6 +320,41 @@ impl From<CalibrationField> for Field {
             CalibrationField::MmPerUs => Field::MmPerUs,
             CalibrationField::MinUs => Field::MinUs,
             CalibrationField::MaxUs => Field::MaxUs,
+            CalibrationField::Compliance => Field::Compliance,
+            CalibrationField::DeadbandUs => Field::DeadbandUs,
+            CalibrationField::StallTorque => Field::StallTorque,
+        }
+    }
+}
+
+impl From<GravityError> for InvalidField {
+    /// The wire form of a refused gravity model: the index is the segment (0 upper arm,
+    /// 1 forearm, 2 hand); the payload has none.
+    fn from(e: GravityError) -> Self {
+        let segment = |s: SegmentName| match s {
+            SegmentName::UpperArm => 0,
+            SegmentName::Forearm => 1,
+            SegmentName::Hand => 2,
+        };
+        let (field, index) = match e.field {
+            GravityField::Mass(s) => (Field::Mass, Some(segment(s))),
+            GravityField::Along(s) => (Field::Along, Some(segment(s))),
+            GravityField::Offset(s) => (Field::Offset, Some(segment(s))),
+            GravityField::Payload => (Field::Payload, None),
+        };
+        let (rule, limit) = if e.value.is_nan() {
+            (Rule::Finite, 0.0)
+        } else if e.value < e.range[0] {
+            (Rule::AtLeast, e.range[0])
+        } else {
+            (Rule::AtMost, e.range[1])
+        };
+        InvalidField {
+            field,
+            index,
+            value: e.value,
+            rule,
+            limit,
         }
     }
 }
@@ -353,6 +404,14 @@ impl From<CalibrationError> for InvalidField {
                 max,
                 ..
             } => range(Field::from(field), channel, value.abs(), min, max),
+            CalibrationError::OutOfRange {
+                channel,
+                field,
+                value,
+                min,
+                max,
+                ..
+            } => range(Field::from(field), channel, value, min, max),
             CalibrationError::BadDirection { channel, value, .. } => InvalidField {
                 field: Field::Direction,
                 index: Some(channel),

@@ -71,6 +71,9 @@ pub enum Check {
     OrientationInfeasible,
     /// The motion's own parameters (durations, radii, unit axes...).
     Parameters,
+    /// Every servo holds the load gravity puts on it (N m): value the torque, limit the stall
+    /// torque.
+    Load,
 }
 
 impl fmt::Display for Check {
@@ -83,6 +86,7 @@ impl fmt::Display for Check {
             Check::KeepOut => "keep-out",
             Check::OrientationInfeasible => "orientation feasibility",
             Check::Parameters => "parameters",
+            Check::Load => "servo load (N m)",
         })
     }
 }

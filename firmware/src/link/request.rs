@@ -7,6 +7,7 @@ use heapless::Vec;
 use serde::{Deserialize, Serialize};
 
 use super::field::{Field, InvalidField, Rule, check};
+use crate::gravity::{Gravity, GravityModel};
 use crate::motion::MotionSpec;
 use crate::robot::{JOINTS, RobotDescription};
 use crate::servo::Calibration;
@@ -323,6 +324,10 @@ pub struct Configuration {
     pub watchdog_ticks: u16,
     /// Keep-out zones that preflight and the running checks enforce.
     pub keep_out: KeepOut,
+    /// The arm's weight, and a payload's: with it (and the servos' [`crate::servo::Holding`])
+    /// the firmware pre-compensates the servos' sag, and preflight refuses a load a servo
+    /// cannot hold. `None`: no compensation, no load check.
+    pub gravity: Option<GravityModel>,
 }
 
 impl Default for Configuration {
@@ -333,6 +338,7 @@ impl Default for Configuration {
             control_period_us: 20_000,
             watchdog_ticks: 5,
             keep_out: KeepOut::default(),
+            gravity: None,
         }
     }
 }
@@ -363,7 +369,11 @@ impl Configuration {
             Rule::AtLeast,
             1.0,
         )?;
-        self.keep_out.validate()
+        self.keep_out.validate()?;
+        if let Some(g) = &self.gravity {
+            Gravity::<f32>::new(g)?;
+        }
+        Ok(())
     }
 }
 

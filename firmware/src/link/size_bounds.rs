@@ -36,9 +36,13 @@ pub(crate) const MOTION: usize = TAG
 const TRACKER: usize = TAG + 2 * F32;
 const LOAD_OPTIONS: usize = TRACKER + 4 * F32 + TAG;
 const KEEP_OUT: usize = TAG + F32 + TAG + MAX_KEEP_OUT_BOXES * 2 * VEC3;
-const CONFIGURATION: usize = U32 + U16 + KEEP_OUT;
+/// `Option<GravityModel>`: three segments of mass, along and offset, and the payload.
+const GRAVITY: usize = TAG + 3 * 3 * F32 + F32;
+const CONFIGURATION: usize = U32 + U16 + KEEP_OUT + GRAVITY;
 // crate::servo: channel u8, zero f32, ratio f32, direction i8 (one byte), two u16.
-const JOINT_CHANNEL: usize = U8 + 2 * F32 + 1 + 2 * U16;
+/// `Option<Holding>`: compliance, dead band, stall torque.
+const HOLDING: usize = TAG + 3 * F32;
+const JOINT_CHANNEL: usize = U8 + 2 * F32 + 1 + 2 * U16 + HOLDING;
 const GRIPPER_CHANNEL: usize = U8 + 2 * F32 + 2 * U16;
 pub(crate) const CALIBRATION: usize = crate::robot::JOINTS * JOINT_CHANNEL + GRIPPER_CHANNEL;
 const REQUEST: usize = TAG

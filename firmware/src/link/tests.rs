@@ -6,6 +6,7 @@ use std::vec::Vec;
 use heapless::Vec as HVec;
 
 use super::*;
+use crate::gravity::GravityModel;
 use crate::motion::{
     CartesianWaypoint, JointWaypoint, MAX_WAYPOINTS, MotionSpec, Orientation, Pitch, Roll,
     TimeScaling,
@@ -194,6 +195,7 @@ fn requests() -> Vec<Request> {
                 }])
                 .unwrap(),
             },
+            gravity: None,
         }),
         Request::Query(QueryKind::Status),
         Request::Query(QueryKind::Version),
@@ -510,11 +512,17 @@ fn every_sample_fits_its_stated_bound() {
             )
             .unwrap(),
         },
+        gravity: Some(GravityModel::LYNX),
     }));
     let mut widest = Calibration::LEGEND;
     for j in widest.joints.iter_mut() {
         j.min_us = u16::MAX;
         j.max_us = u16::MAX;
+        j.holding = Some(crate::servo::Holding {
+            compliance: 0.0,
+            deadband_us: 0.0,
+            stall_torque: 0.0,
+        });
     }
     widest.gripper.min_us = u16::MAX;
     widest.gripper.max_us = u16::MAX;

@@ -21,7 +21,35 @@ pub struct JointChannel {
     pub min_us: u16,
     /// Longest pulse this channel may be sent (us, 500..=2500).
     pub max_us: u16,
+    /// How the servo holds a load, if measured: the firmware then pre-compensates its sag
+    /// under the arm's weight, and preflight refuses a load beyond its stall torque.
+    #[serde(default)]
+    pub holding: Option<Holding>,
 }
+
+/// How a joint's servo holds a load at its output, plain data.
+///
+/// A hobby servo loaded by a torque rests short of its pulse: half its dead band (it does
+/// not drive inside it), plus the torque over its holding stiffness beyond the band.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Holding {
+    /// Deflection per N m of load beyond the dead band (rad / N m): one over the holding
+    /// stiffness, 0..=`COMPLIANCE_MAX`.
+    pub compliance: f32,
+    /// The whole dead band (us), 0..=`DEADBAND_MAX_US`.
+    pub deadband_us: f32,
+    /// Stall torque (N m), the most the servo holds, `STALL_TORQUE_MIN`..=`STALL_TORQUE_MAX`.
+    pub stall_torque: f32,
+}
+
+/// Largest [`Holding::compliance`] (rad / N m): a servo softer than 10 N m/rad holds nothing.
+pub const COMPLIANCE_MAX: f32 = 0.1;
+/// Largest [`Holding::deadband_us`] (us): hobby servos give 1..8 us.
+pub const DEADBAND_MAX_US: f32 = 50.0;
+/// Smallest [`Holding::stall_torque`] (N m).
+pub const STALL_TORQUE_MIN: f32 = 0.01;
+/// Largest [`Holding::stall_torque`] (N m): beyond the largest hobby servos.
+pub const STALL_TORQUE_MAX: f32 = 50.0;
 
 /// Calibration of the gripper's servo channel, plain data.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -75,6 +103,7 @@ impl Calibration {
                 direction: 1,
                 min_us: 593,
                 max_us: 2167,
+                holding: None,
             },
             JointChannel {
                 channel: 1,
@@ -83,6 +112,7 @@ impl Calibration {
                 direction: 1,
                 min_us: 825,
                 max_us: 2244,
+                holding: None,
             },
             JointChannel {
                 channel: 2,
@@ -91,6 +121,7 @@ impl Calibration {
                 direction: 1,
                 min_us: 553,
                 max_us: 2394,
+                holding: None,
             },
             JointChannel {
                 channel: 3,
@@ -99,6 +130,7 @@ impl Calibration {
                 direction: 1,
                 min_us: 500,
                 max_us: 2476,
+                holding: None,
             },
             JointChannel {
                 channel: 4,
@@ -107,6 +139,7 @@ impl Calibration {
                 direction: 1,
                 min_us: 500,
                 max_us: 2263,
+                holding: None,
             },
         ],
         gripper: GripperChannel {
@@ -138,6 +171,12 @@ pub enum CalibrationField {
     MinUs,
     /// [`JointChannel::max_us`], [`GripperChannel::max_us`].
     MaxUs,
+    /// [`Holding::compliance`].
+    Compliance,
+    /// [`Holding::deadband_us`].
+    DeadbandUs,
+    /// [`Holding::stall_torque`].
+    StallTorque,
 }
 
 impl CalibrationField {
@@ -149,6 +188,9 @@ impl CalibrationField {
             CalibrationField::MmPerUs => "mm_per_us",
             CalibrationField::MinUs => "min_us",
             CalibrationField::MaxUs => "max_us",
+            CalibrationField::Compliance => "holding.compliance",
+            CalibrationField::DeadbandUs => "holding.deadband_us",
+            CalibrationField::StallTorque => "holding.stall_torque",
         }
     }
 }
@@ -203,6 +245,21 @@ pub enum CalibrationError {
         /// Lowest accepted magnitude.
         min: f32,
         /// Highest accepted magnitude.
+        max: f32,
+    },
+    /// A holding figure is outside its range.
+    OutOfRange {
+        /// Which servo.
+        servo: &'static str,
+        /// Its channel.
+        channel: u8,
+        /// The field.
+        field: CalibrationField,
+        /// The value.
+        value: f32,
+        /// Lowest accepted value.
+        min: f32,
+        /// Highest accepted value.
         max: f32,
     },
     /// `direction` is neither +1 nor -1.
@@ -292,6 +349,17 @@ impl fmt::Display for CalibrationError {
             } => write!(
                 f,
                 "calibration of {servo} (channel {channel}): field `{field}` = {value} has a magnitude outside {min}..={max}"
+            ),
+            CalibrationError::OutOfRange {
+                servo,
+                channel,
+                field,
+                value,
+                min,
+                max,
+            } => write!(
+                f,
+                "calibration of {servo} (channel {channel}): field `{field}` = {value} is outside {min}..={max}"
             ),
             CalibrationError::BadDirection {
                 servo,
@@ -418,6 +486,52 @@ pub(super) fn check_ratio(
             min,
             max,
         });
+    }
+    Ok(())
+}
+
+pub(super) fn check_holding(
+    servo: &'static str,
+    channel: u8,
+    holding: &Holding,
+) -> Result<(), CalibrationError> {
+    for (field, value, min, max) in [
+        (
+            CalibrationField::Compliance,
+            holding.compliance,
+            0.0,
+            COMPLIANCE_MAX,
+        ),
+        (
+            CalibrationField::DeadbandUs,
+            holding.deadband_us,
+            0.0,
+            DEADBAND_MAX_US,
+        ),
+        (
+            CalibrationField::StallTorque,
+            holding.stall_torque,
+            STALL_TORQUE_MIN,
+            STALL_TORQUE_MAX,
+        ),
+    ] {
+        if !value.is_finite() {
+            return Err(CalibrationError::NotFinite {
+                servo,
+                channel,
+                field,
+            });
+        }
+        if !(min..=max).contains(&value) {
+            return Err(CalibrationError::OutOfRange {
+                servo,
+                channel,
+                field,
+                value,
+                min,
+                max,
+            });
+        }
     }
     Ok(())
 }

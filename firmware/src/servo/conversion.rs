@@ -1,6 +1,6 @@
 //! Validated servo channels: joint angles, speeds and gripper openings to pulses and back.
 
-use super::calibration::{check_channel, check_pulses, check_ratio};
+use super::calibration::{check_channel, check_holding, check_pulses, check_ratio};
 use super::*;
 
 /// Clamps a pulse (us, not NaN) into `[min, max]` and rounds it to the nearest microsecond.
@@ -50,6 +50,9 @@ impl JointServo {
             });
         }
         check_pulses(servo, cal.channel, cal.zero_us, cal.min_us, cal.max_us)?;
+        if let Some(h) = &cal.holding {
+            check_holding(servo, cal.channel, h)?;
+        }
         Ok(JointServo {
             cal: *cal,
             channel,

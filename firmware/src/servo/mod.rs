@@ -33,7 +33,8 @@ mod ssc32;
 mod tests;
 
 pub use calibration::{
-    Calibration, CalibrationError, CalibrationField, GripperChannel, JointChannel,
+    COMPLIANCE_MAX, Calibration, CalibrationError, CalibrationField, DEADBAND_MAX_US,
+    GripperChannel, Holding, JointChannel, STALL_TORQUE_MAX, STALL_TORQUE_MIN,
 };
 pub use conversion::{ArmMove, ChannelMove, GripperServo, GripperTarget, JointServo, Servos};
 pub use ssc32::{Command, EncodeError, Limp};

@@ -448,6 +448,7 @@ fn longest_group_fits_its_reported_length() {
             direction: 1,
             min_us: 500,
             max_us: 2500,
+            holding: None,
         },
     )
     .unwrap();
@@ -525,6 +526,7 @@ fn joint_channel() -> impl Strategy<Value = JointChannel> {
                 direction,
                 min_us,
                 max_us,
+                holding: None,
             },
         )
 }

@@ -13,7 +13,7 @@
 use std::path::Path;
 
 use anyhow::{Context, Result};
-use lynx_firmware::servo::{Calibration, Servos};
+use lynx_firmware::servo::{Calibration, Holding, Servos};
 use lynx_plant::PhysicalCalibration;
 use serde::Deserialize;
 
@@ -26,6 +26,40 @@ struct JointKeys {
     direction: Option<i8>,
     min_us: Option<u16>,
     max_us: Option<u16>,
+    /// How the servo holds a load (all three or none): rad per N m beyond the dead band.
+    compliance: Option<f32>,
+    /// The dead band (us).
+    deadband_us: Option<f32>,
+    /// The stall torque (N m).
+    stall_torque: Option<f32>,
+}
+
+impl JointKeys {
+    /// The holding figures, if the section gives them; one or two of the three is an error
+    /// naming the missing keys.
+    fn holding(&self, joint: usize) -> Result<Option<Holding>> {
+        match (self.compliance, self.deadband_us, self.stall_torque) {
+            (Some(compliance), Some(deadband_us), Some(stall_torque)) => Ok(Some(Holding {
+                compliance,
+                deadband_us,
+                stall_torque,
+            })),
+            (None, None, None) => Ok(None),
+            (c, d, t) => {
+                let missing: Vec<&str> =
+                    [("compliance", c), ("deadband_us", d), ("stall_torque", t)]
+                        .into_iter()
+                        .filter(|(_, v)| v.is_none())
+                        .map(|(k, _)| k)
+                        .collect();
+                anyhow::bail!(
+                    "[joint{}]: the holding figures go together: `{}` missing",
+                    joint + 1,
+                    missing.join("`, `")
+                )
+            }
+        }
+    }
 }
 
 /// The `[gripper]` section; every key optional.
@@ -110,6 +144,7 @@ impl ArmCalibration {
             }
             j.min_us = keys.min_us.unwrap_or(j.min_us);
             j.max_us = keys.max_us.unwrap_or(j.max_us);
+            j.holding = keys.holding(i)?.or(j.holding);
         }
         let (g, keys) = (&mut cal.gripper, &file.gripper);
         if let Some(z) = keys.zero_us {
@@ -187,5 +222,29 @@ mod tests {
         assert!(m.contains("zero"), "unknown key named: {m}");
         let m = msg("[gripper]\nmm_per_us = 0.0\n");
         assert!(m.contains("mm_per_us"), "{m}");
+        let m = msg("[joint3]\ncompliance = 0.0002\n");
+        assert!(
+            m.contains("[joint3]") && m.contains("`deadband_us`, `stall_torque` missing"),
+            "{m}"
+        );
+        let m = msg("[joint3]\ncompliance = 0.5\ndeadband_us = 1\nstall_torque = 1.3\n");
+        assert!(
+            m.contains("holding.compliance") && m.contains("0.5") && m.contains("0.1"),
+            "{m}"
+        );
+    }
+
+    #[test]
+    fn holding_figures_given_together_reach_the_firmware() {
+        let c = ArmCalibration::parse(
+            "[joint3]\ncompliance = 0.0002\ndeadband_us = 8\nstall_torque = 1.3\n",
+        )
+        .expect("parses");
+        let h = c.firmware.joints[2].holding.expect("joint 3 holds");
+        assert_eq!(
+            (h.compliance, h.deadband_us, h.stall_torque),
+            (0.0002, 8.0, 1.3)
+        );
+        assert_eq!(c.firmware.joints[1].holding, None);
     }
 }

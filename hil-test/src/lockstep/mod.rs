@@ -17,6 +17,7 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use lynx_firmware::link::{Configuration, Reply, Request, Status};
 use lynx_firmware::robot::RobotDescription;
+use lynx_firmware::servo::Calibration;
 use lynx_plant::{Arm, Clearance, DT, IdealArm, Plant};
 
 use crate::bench::arm_calibration::ArmCalibration;
@@ -207,13 +208,20 @@ pub fn observe_arm(
         control_period_us: (scenario.firmware.control_period * 1e6).round() as u32,
         watchdog_ticks: scenario.firmware.watchdog_ticks,
         keep_out: scenario.keep_out(),
+        gravity: scenario.gravity_model(),
     };
     let (cid, replies) = run.exchange(Request::Configure(configuration))?;
     if !replies.contains(&Reply::Ack { id: cid }) {
         bail!("the firmware refused the configuration: {replies:?}");
     }
-    if let Some(a) = arm {
-        let (id, replies) = run.exchange(Request::SetCalibration(a.firmware))?;
+    // The servos' holding figures go with the calibration when the firmware compensates.
+    let told = arm.map(|a| a.firmware);
+    let told = match (scenario.firmware.sag_compensation, told) {
+        (true, told) => Some(scenario.believed_calibration(&told.unwrap_or(Calibration::LEGEND))),
+        (false, told) => told,
+    };
+    if let Some(cal) = told {
+        let (id, replies) = run.exchange(Request::SetCalibration(cal))?;
         if !replies.contains(&Reply::Ack { id }) {
             bail!("the firmware refused the calibration: {replies:?}");
         }

@@ -52,6 +52,11 @@ pub fn preflight(f: &PreflightFailure) -> String {
             let (v, l) = angle(f.value, f.limit);
             format!("the orientation is {v} from one the arm can take, over the {l} allowed")
         }
+        Check::Load => format!(
+            "{joint} would hold {:.2} N m against gravity (the arm and its payload), over its servo's {:.2} N m stall torque",
+            f.value.abs(),
+            f.limit
+        ),
         Check::Parameters => format!(
             "a motion parameter is {}, beyond its limit {}",
             f.value, f.limit

@@ -216,6 +216,7 @@ impl Scenario {
             .collect();
         c.parts = self.environment.parts.iter().map(|p| p.part()).collect();
         c.start = self.plant.start;
+        c.payload = self.plant.payload;
         if let Some(models) = self.plant.servo_model {
             c.servos = models.models();
         }

@@ -10,6 +10,7 @@
 mod convert;
 pub mod faults;
 pub mod parts;
+mod servo_load;
 mod validate;
 
 use std::path::{Path, PathBuf};
@@ -193,6 +194,11 @@ pub struct FirmwareSettings {
     pub watchdog_ticks: u16,
     /// Whether ticks carry the plant's measured joints.
     pub feedback: bool,
+    /// Whether the firmware is told the arm's gravity model and the servos' holding figures,
+    /// and so pre-compensates the servos' sag (and refuses loads they cannot hold).
+    pub sag_compensation: bool,
+    /// The payload the firmware is told it holds (kg), if not the plant's `payload`.
+    pub payload: Option<f64>,
 }
 
 impl Default for FirmwareSettings {
@@ -205,10 +211,12 @@ impl Default for FirmwareSettings {
             control_period: 0.02,
             limit_margin: 0.0,
             speed_scale: 1.0,
-            lead: 0.02,
+            lead: 0.016,
             may_slow_down: false,
             watchdog_ticks: 5,
             feedback: false,
+            sag_compensation: true,
+            payload: None,
         }
     }
 }
@@ -270,6 +278,8 @@ pub struct PlantSettings {
     /// How the plant spends its work per step, if not its default (`reference`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub speed: Option<lynx_plant::PlantSpeed>,
+    /// A mass held at the tool point (kg), loading the servos.
+    pub payload: f64,
 }
 
 impl Default for PlantSettings {
@@ -282,6 +292,7 @@ impl Default for PlantSettings {
             servo_model: None,
             servo_gain: None,
             speed: None,
+            payload: 0.0,
         }
     }
 }
@@ -656,6 +667,60 @@ duration = 1.0
         let msg = format!("{e:#}");
         for part in ["servo_model", "hitec", "`default`", "`datasheet`"] {
             assert!(msg.contains(part), "{part} missing from: {msg}");
+        }
+    }
+
+    #[test]
+    fn a_payload_out_of_range_names_its_key_the_value_and_the_limits() {
+        for (text, parts) in [
+            ("[plant]\npayload = 2.5", ["plant.payload", "2.5", "2"]),
+            (
+                "[firmware]\npayload = -0.1",
+                ["firmware.payload", "-0.1", "0"],
+            ),
+        ] {
+            let e = Scenario::parse("x", &format!("{LINE}\n{text}")).unwrap_err();
+            let msg = format!("{e:#}");
+            for part in parts {
+                assert!(msg.contains(part), "{part} missing from: {msg}");
+            }
+        }
+    }
+
+    #[test]
+    fn the_firmware_is_told_the_arms_weight_with_the_payload_it_believes() {
+        let told = |text: &str| {
+            Scenario::parse("x", &format!("{LINE}\n{text}"))
+                .unwrap()
+                .gravity_model()
+        };
+        let lynx = lynx_firmware::gravity::GravityModel::LYNX;
+        assert_eq!(told(""), Some(lynx));
+        assert_eq!(told("[plant]\npayload = 0.1"), Some(lynx.with_payload(0.1)));
+        assert_eq!(
+            told("[plant]\npayload = 0.1\n[firmware]\npayload = 0.0"),
+            Some(lynx)
+        );
+        assert_eq!(told("[firmware]\nsag_compensation = false"), None);
+    }
+
+    #[test]
+    fn the_servos_holding_figures_are_the_plant_models() {
+        use lynx_firmware::servo::Calibration;
+        let holding = |text: &str| {
+            let s = Scenario::parse("x", &format!("{LINE}\n{text}")).unwrap();
+            s.believed_calibration(&Calibration::LEGEND)
+                .joints
+                .map(|j| j.holding.unwrap())
+        };
+        let default = holding("");
+        let datasheet = holding("[plant]\nservo_model = \"datasheet\"");
+        for (i, (d, sheet)) in default.iter().zip(datasheet.iter()).enumerate() {
+            // 1 / (10 N m s/rad x 500 1/s), the model's holding stiffness.
+            assert!((d.compliance - 2e-4).abs() < 1e-9, "joint {}: {d:?}", i + 1);
+            assert_eq!((d.deadband_us, sheet.deadband_us), (1.0, 8.0));
+            let stall = lynx_plant::ARM_SERVOS[i].stall_torque.value as f32;
+            assert_eq!((d.stall_torque, sheet.stall_torque), (stall, stall));
         }
     }
 

@@ -74,6 +74,15 @@ impl Scenario {
         if let Some(g) = self.plant.servo_gain {
             range("plant.servo_gain", g, 1.0, 5000.0)?;
         }
+        range(
+            "plant.payload",
+            self.plant.payload,
+            0.0,
+            lynx_plant::MAX_PAYLOAD,
+        )?;
+        if let Some(p) = self.firmware.payload {
+            range("firmware.payload", p, 0.0, lynx_plant::MAX_PAYLOAD)?;
+        }
         Ok(())
     }
 

@@ -1,0 +1,115 @@
+//! Gravity sag: where each servo will rest under the arm's weight, and the command that
+//! makes it rest where it was asked to.
+//!
+//! A loaded hobby servo rests short of its pulse by half its dead band plus the load over
+//! its holding stiffness ([`crate::servo::Holding`]). The load is the [`Gravity`] model's
+//! torque at the configuration. The firmware sends `q - sag(q)`: the servo then sags onto
+//! `q`. The same torques let preflight refuse a load a servo cannot hold at all.
+
+use crate::gravity::Gravity;
+use crate::robot::{JOINTS, Joints, Robot};
+use crate::scalar::{Real, from_f32};
+use crate::servo::Servos;
+
+/// Below this torque (N m) a servo's side of its dead band is taken as uncertain: the band's
+/// share of the sag grows linearly from none at no load to all of it here, so the command
+/// does not jump a whole band where a joint's load changes sign.
+pub const BAND_TORQUE: f32 = 0.02;
+
+/// A joint whose load exceeds what its servo holds.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Overload<T: Real> {
+    /// The joint, 0-based.
+    pub joint: usize,
+    /// The load gravity puts on it (N m, signed).
+    pub torque: T,
+    /// Its servo's stall torque (N m).
+    pub limit: T,
+}
+
+/// The sag model: the gravity model with each servo's holding figures, in the scalar.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sag<T: Real> {
+    gravity: Gravity<T>,
+    /// rad per N m beyond the band (0 for a servo whose holding is not known).
+    compliance: Joints<T>,
+    /// Half the dead band (rad; 0 when not known).
+    half_band: Joints<T>,
+    /// Stall torque (N m); `None` when not known, and not checked.
+    stall: [Option<T>; JOINTS],
+    /// 1 / [`BAND_TORQUE`], converted once: a product per joint and tick, not a quotient
+    /// (fixed point's is long) nor a conversion (through soft double on an M0).
+    per_band_torque: T,
+    /// [`BAND_TORQUE`] in the scalar.
+    band_torque: T,
+}
+
+impl<T: Real> Sag<T> {
+    /// The sag of the servos of `servos` under `gravity`. A servo without
+    /// [`crate::servo::Holding`] is not compensated.
+    pub fn new(gravity: Gravity<T>, servos: &Servos) -> Self {
+        let mut compliance = Joints::zeros();
+        let mut half_band = Joints::zeros();
+        let mut stall = [None; JOINTS];
+        let joints = servos.joints().iter();
+        let slots = compliance
+            .iter_mut()
+            .zip(half_band.iter_mut())
+            .zip(stall.iter_mut());
+        for (servo, ((c, b), s)) in joints.zip(slots) {
+            let cal = servo.calibration();
+            if let Some(h) = &cal.holding {
+                *c = from_f32(h.compliance);
+                // The dead band in us, as an angle through the channel's slope.
+                *b = from_f32(0.5 * h.deadband_us * cal.deg_per_us * core::f32::consts::PI / 180.0);
+                *s = Some(from_f32(h.stall_torque));
+            }
+        }
+        Sag {
+            gravity,
+            compliance,
+            half_band,
+            stall,
+            per_band_torque: from_f32(1.0 / BAND_TORQUE),
+            band_torque: from_f32(BAND_TORQUE),
+        }
+    }
+
+    /// How far each servo will rest from its command at `q` (rad), in the direction its load
+    /// turns it.
+    pub fn sag(&self, robot: &Robot<T>, q: &Joints<T>) -> Joints<T> {
+        let tau = self.gravity.torques(robot, q);
+        let mut sag = Joints::zeros();
+        for (((s, &t), &c), &b) in sag
+            .iter_mut()
+            .zip(tau.iter())
+            .zip(self.compliance.iter())
+            .zip(self.half_band.iter())
+        {
+            // Clamped before the product: 50 times a heavy payload's 20 N m would overflow
+            // I11F21's 1024.
+            let side = t.clamp(-self.band_torque, self.band_torque) * self.per_band_torque;
+            *s = t * c + side * b;
+        }
+        sag
+    }
+
+    /// The command that makes the servos rest at `q`: `q` less the sag there.
+    pub fn command(&self, robot: &Robot<T>, q: &Joints<T>) -> Joints<T> {
+        q - self.sag(robot, q)
+    }
+
+    /// The first joint whose load at `q` exceeds its servo's stall torque.
+    pub fn overload(&self, robot: &Robot<T>, q: &Joints<T>) -> Option<Overload<T>> {
+        let tau = self.gravity.torques(robot, q);
+        let mut joints = tau.iter().zip(self.stall.iter()).enumerate();
+        joints.find_map(|(joint, (&torque, stall))| {
+            let limit = (*stall)?;
+            (torque.abs() > limit).then_some(Overload {
+                joint,
+                torque,
+                limit,
+            })
+        })
+    }
+}

@@ -78,6 +78,21 @@ impl GravityModel {
         self.payload = payload;
         self
     }
+
+    /// Checks every field against its range; the first bad field is named.
+    pub fn check(&self) -> Result<(), GravityError> {
+        let reach = [-MAX_REACH, MAX_REACH];
+        for (s, name) in [
+            (&self.upper_arm, SegmentName::UpperArm),
+            (&self.forearm, SegmentName::Forearm),
+            (&self.hand, SegmentName::Hand),
+        ] {
+            check(GravityField::Mass(name), s.mass, [0.0, MAX_MASS])?;
+            check(GravityField::Along(name), s.along, reach)?;
+            check(GravityField::Offset(name), s.offset, reach)?;
+        }
+        check(GravityField::Payload, self.payload, [0.0, MAX_MASS])
+    }
 }
 
 /// The fields of a [`GravityModel`], as errors name them.
@@ -176,22 +191,16 @@ pub struct Gravity<T: Real> {
 impl<T: Real> Gravity<T> {
     /// Checks every field of `model` and converts it; the first bad field is named.
     pub fn new(model: &GravityModel) -> Result<Self, GravityError> {
+        model.check()?;
         let g = from_f32::<T>(STANDARD_GRAVITY);
-        let segment = |s: &Segment, name: SegmentName| -> Result<Weight<T>, GravityError> {
-            let reach = [-MAX_REACH, MAX_REACH];
-            check(GravityField::Mass(name), s.mass, [0.0, MAX_MASS])?;
-            check(GravityField::Along(name), s.along, reach)?;
-            check(GravityField::Offset(name), s.offset, reach)?;
-            Ok(Weight {
-                newtons: from_f32::<T>(s.mass) * g,
-                along: from_f32(s.along),
-                offset: from_f32(s.offset),
-            })
+        let weight = |s: &Segment| Weight {
+            newtons: from_f32::<T>(s.mass) * g,
+            along: from_f32(s.along),
+            offset: from_f32(s.offset),
         };
-        let upper_arm = segment(&model.upper_arm, SegmentName::UpperArm)?;
-        let forearm = segment(&model.forearm, SegmentName::Forearm)?;
-        let hand = segment(&model.hand, SegmentName::Hand)?;
-        check(GravityField::Payload, model.payload, [0.0, MAX_MASS])?;
+        let upper_arm = weight(&model.upper_arm);
+        let forearm = weight(&model.forearm);
+        let hand = weight(&model.hand);
         Ok(Gravity {
             upper_arm,
             forearm,

@@ -60,8 +60,7 @@ impl<T: Real> Sag<T> {
             let cal = servo.calibration();
             if let Some(h) = &cal.holding {
                 *c = from_f32(h.compliance);
-                // The dead band in us, as an angle through the channel's slope.
-                *b = from_f32(0.5 * h.deadband_us * cal.deg_per_us * core::f32::consts::PI / 180.0);
+                *b = from_f32(0.5 * servo.span_of(h.deadband_us));
                 *s = Some(from_f32(h.stall_torque));
             }
         }

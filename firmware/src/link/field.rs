@@ -6,7 +6,7 @@ use core::fmt;
 use serde::{Deserialize, Serialize};
 
 use crate::gravity::{GravityError, GravityField, SegmentName};
-use crate::servo::{CalibrationError, CalibrationField};
+use crate::servo::{CalibrationError, CalibrationField, Measured};
 use crate::trajectory::{MIN_AXIS_DISTANCE, Parameter, TrajectoryError};
 
 /// A field of a message or of the running loop, for error reports.
@@ -396,22 +396,21 @@ impl From<CalibrationError> for InvalidField {
                 rule: Rule::Finite,
                 limit: 0.0,
             },
-            CalibrationError::RatioOutOfRange {
-                channel,
-                field,
-                value,
-                min,
-                max,
-                ..
-            } => range(Field::from(field), channel, value.abs(), min, max),
             CalibrationError::OutOfRange {
                 channel,
                 field,
                 value,
                 min,
                 max,
+                measured,
                 ..
-            } => range(Field::from(field), channel, value, min, max),
+            } => {
+                let read = match measured {
+                    Measured::Value => value,
+                    Measured::Magnitude => value.abs(),
+                };
+                range(Field::from(field), channel, read, min, max)
+            }
             CalibrationError::BadDirection { channel, value, .. } => InvalidField {
                 field: Field::Direction,
                 index: Some(channel),

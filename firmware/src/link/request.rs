@@ -7,7 +7,7 @@ use heapless::Vec;
 use serde::{Deserialize, Serialize};
 
 use super::field::{Field, InvalidField, Rule, check};
-use crate::gravity::{Gravity, GravityModel};
+use crate::gravity::GravityModel;
 use crate::motion::MotionSpec;
 use crate::robot::{JOINTS, RobotDescription};
 use crate::servo::Calibration;
@@ -371,7 +371,7 @@ impl Configuration {
         )?;
         self.keep_out.validate()?;
         if let Some(g) = &self.gravity {
-            Gravity::<f32>::new(g)?;
+            g.check()?;
         }
         Ok(())
     }

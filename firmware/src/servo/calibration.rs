@@ -232,22 +232,7 @@ pub enum CalibrationError {
         /// The field.
         field: CalibrationField,
     },
-    /// A ratio is outside its sane range.
-    RatioOutOfRange {
-        /// Which servo.
-        servo: &'static str,
-        /// Its channel.
-        channel: u8,
-        /// The field.
-        field: CalibrationField,
-        /// The value (for the gripper, its magnitude is checked).
-        value: f32,
-        /// Lowest accepted magnitude.
-        min: f32,
-        /// Highest accepted magnitude.
-        max: f32,
-    },
-    /// A holding figure is outside its range.
+    /// A ratio or a holding figure is outside its range.
     OutOfRange {
         /// Which servo.
         servo: &'static str,
@@ -257,10 +242,12 @@ pub enum CalibrationError {
         field: CalibrationField,
         /// The value.
         value: f32,
-        /// Lowest accepted value.
+        /// Lowest accepted value (or magnitude).
         min: f32,
-        /// Highest accepted value.
+        /// Highest accepted value (or magnitude).
         max: f32,
+        /// Whether the value or its magnitude was checked.
+        measured: Measured,
     },
     /// `direction` is neither +1 nor -1.
     BadDirection {
@@ -312,6 +299,15 @@ pub enum CalibrationError {
     },
 }
 
+/// What of a field's value a range check reads.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Measured {
+    /// The value itself.
+    Value,
+    /// Its magnitude: the gripper's ratio, whose sign says which way the fingers open.
+    Magnitude,
+}
+
 impl fmt::Display for CalibrationError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match *self {
@@ -339,17 +335,6 @@ impl fmt::Display for CalibrationError {
                 f,
                 "calibration of {servo} (channel {channel}): field `{field}` is not a finite number"
             ),
-            CalibrationError::RatioOutOfRange {
-                servo,
-                channel,
-                field,
-                value,
-                min,
-                max,
-            } => write!(
-                f,
-                "calibration of {servo} (channel {channel}): field `{field}` = {value} has a magnitude outside {min}..={max}"
-            ),
             CalibrationError::OutOfRange {
                 servo,
                 channel,
@@ -357,10 +342,17 @@ impl fmt::Display for CalibrationError {
                 value,
                 min,
                 max,
-            } => write!(
-                f,
-                "calibration of {servo} (channel {channel}): field `{field}` = {value} is outside {min}..={max}"
-            ),
+                measured,
+            } => {
+                let what = match measured {
+                    Measured::Value => "is",
+                    Measured::Magnitude => "has a magnitude",
+                };
+                write!(
+                    f,
+                    "calibration of {servo} (channel {channel}): field `{field}` = {value} {what} outside {min}..={max}"
+                )
+            }
             CalibrationError::BadDirection {
                 servo,
                 channel,
@@ -462,13 +454,14 @@ pub(super) fn check_pulses(
     Ok(())
 }
 
-pub(super) fn check_ratio(
+/// Checks that `value` (or its magnitude) is finite and inside `min..=max`.
+pub(super) fn check_range(
     servo: &'static str,
     channel: u8,
     field: CalibrationField,
     value: f32,
-    min: f32,
-    max: f32,
+    (min, max): (f32, f32),
+    measured: Measured,
 ) -> Result<(), CalibrationError> {
     if !value.is_finite() {
         return Err(CalibrationError::NotFinite {
@@ -477,14 +470,19 @@ pub(super) fn check_ratio(
             field,
         });
     }
-    if !(min..=max).contains(&value.abs()) {
-        return Err(CalibrationError::RatioOutOfRange {
+    let read = match measured {
+        Measured::Value => value,
+        Measured::Magnitude => value.abs(),
+    };
+    if !(min..=max).contains(&read) {
+        return Err(CalibrationError::OutOfRange {
             servo,
             channel,
             field,
             value,
             min,
             max,
+            measured,
         });
     }
     Ok(())
@@ -495,43 +493,24 @@ pub(super) fn check_holding(
     channel: u8,
     holding: &Holding,
 ) -> Result<(), CalibrationError> {
-    for (field, value, min, max) in [
+    for (field, value, range) in [
         (
             CalibrationField::Compliance,
             holding.compliance,
-            0.0,
-            COMPLIANCE_MAX,
+            (0.0, COMPLIANCE_MAX),
         ),
         (
             CalibrationField::DeadbandUs,
             holding.deadband_us,
-            0.0,
-            DEADBAND_MAX_US,
+            (0.0, DEADBAND_MAX_US),
         ),
         (
             CalibrationField::StallTorque,
             holding.stall_torque,
-            STALL_TORQUE_MIN,
-            STALL_TORQUE_MAX,
+            (STALL_TORQUE_MIN, STALL_TORQUE_MAX),
         ),
     ] {
-        if !value.is_finite() {
-            return Err(CalibrationError::NotFinite {
-                servo,
-                channel,
-                field,
-            });
-        }
-        if !(min..=max).contains(&value) {
-            return Err(CalibrationError::OutOfRange {
-                servo,
-                channel,
-                field,
-                value,
-                min,
-                max,
-            });
-        }
+        check_range(servo, channel, field, value, range, Measured::Value)?;
     }
     Ok(())
 }

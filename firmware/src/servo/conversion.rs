@@ -1,6 +1,6 @@
 //! Validated servo channels: joint angles, speeds and gripper openings to pulses and back.
 
-use super::calibration::{check_channel, check_holding, check_pulses, check_ratio};
+use super::calibration::{check_channel, check_holding, check_pulses, check_range};
 use super::*;
 
 /// Clamps a pulse (us, not NaN) into `[min, max]` and rounds it to the nearest microsecond.
@@ -23,25 +23,15 @@ impl JointServo {
     /// Validates one joint channel; `servo` names it in errors.
     pub fn new(servo: &'static str, cal: &JointChannel) -> Result<JointServo, CalibrationError> {
         let channel = check_channel(servo, cal.channel)?;
-        check_ratio(
+        // Positive: the sign belongs in `direction`, and a negative ratio would flip it twice.
+        check_range(
             servo,
             cal.channel,
             CalibrationField::DegPerUs,
             cal.deg_per_us,
-            DEG_PER_US_MIN,
-            DEG_PER_US_MAX,
+            (DEG_PER_US_MIN, DEG_PER_US_MAX),
+            Measured::Value,
         )?;
-        if cal.deg_per_us < 0.0 {
-            // The sign belongs in `direction`; a negative ratio would flip it twice.
-            return Err(CalibrationError::RatioOutOfRange {
-                servo,
-                channel: cal.channel,
-                field: CalibrationField::DegPerUs,
-                value: cal.deg_per_us,
-                min: DEG_PER_US_MIN,
-                max: DEG_PER_US_MAX,
-            });
-        }
         if cal.direction != 1 && cal.direction != -1 {
             return Err(CalibrationError::BadDirection {
                 servo,
@@ -92,6 +82,12 @@ impl JointServo {
     pub fn pulse_to_angle<T: Real>(&self, us: u16) -> T {
         let deg = (f32::from(us) - self.cal.zero_us) * self.cal.deg_per_us;
         from_f32(f32::from(self.cal.direction) * deg * RAD_PER_DEG)
+    }
+
+    /// The angle (rad, unsigned) that a pulse width of `us` spans on this channel: a dead
+    /// band, a step.
+    pub fn span_of(&self, us: f32) -> f32 {
+        us * self.cal.deg_per_us * RAD_PER_DEG
     }
 
     /// The pulse nearest to `us` inside this channel's range (for raw values: feedback,
@@ -157,13 +153,13 @@ impl GripperServo {
     pub fn new(cal: &GripperChannel) -> Result<GripperServo, CalibrationError> {
         let servo = "gripper";
         let channel = check_channel(servo, cal.channel)?;
-        check_ratio(
+        check_range(
             servo,
             cal.channel,
             CalibrationField::MmPerUs,
             cal.mm_per_us,
-            MM_PER_US_MIN,
-            MM_PER_US_MAX,
+            (MM_PER_US_MIN, MM_PER_US_MAX),
+            Measured::Magnitude,
         )?;
         check_pulses(servo, cal.channel, cal.zero_us, cal.min_us, cal.max_us)?;
         Ok(GripperServo { cal: *cal, channel })

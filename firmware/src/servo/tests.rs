@@ -261,9 +261,10 @@ fn invalid_calibrations_name_servo_field_value_and_limit() {
     let e = bad(c);
     assert!(matches!(
         e,
-        CalibrationError::RatioOutOfRange {
+        CalibrationError::OutOfRange {
             field: CalibrationField::DegPerUs,
             channel: 0,
+            measured: Measured::Value,
             ..
         }
     ));
@@ -272,7 +273,9 @@ fn invalid_calibrations_name_servo_field_value_and_limit() {
 
     let mut c = Calibration::LEGEND;
     c.joints[0].deg_per_us = -0.102;
-    assert!(matches!(bad(c), CalibrationError::RatioOutOfRange { .. }));
+    let e = bad(c);
+    assert!(matches!(e, CalibrationError::OutOfRange { .. }));
+    assert!(e.to_string().contains("-0.102 is outside 0.01..=1"));
 
     let mut c = Calibration::LEGEND;
     c.joints[3].direction = 0;
@@ -337,7 +340,23 @@ fn invalid_calibrations_name_servo_field_value_and_limit() {
 
     let mut c = Calibration::LEGEND;
     c.gripper.mm_per_us = 0.0;
-    assert!(matches!(bad(c), CalibrationError::RatioOutOfRange { .. }));
+    assert!(matches!(
+        bad(c),
+        CalibrationError::OutOfRange {
+            measured: Measured::Magnitude,
+            ..
+        }
+    ));
+    // The gripper's sign says which way the fingers open: a negative ratio in range is fine.
+    let mut c = Calibration::LEGEND;
+    c.gripper.mm_per_us = -c.gripper.mm_per_us;
+    assert!(Servos::new(&c).is_ok());
+    c.gripper.mm_per_us = -1.5;
+    assert!(
+        bad(c)
+            .to_string()
+            .contains("-1.5 has a magnitude outside 0.001..=1")
+    );
 }
 
 #[test]

@@ -725,6 +725,22 @@ duration = 1.0
     }
 
     #[test]
+    fn holding_figures_measured_on_the_arm_win_over_the_plant_models() {
+        use lynx_firmware::servo::{Calibration, Holding};
+        let measured = Holding {
+            compliance: 3e-4,
+            deadband_us: 5.0,
+            stall_torque: 1.1,
+        };
+        let mut base = Calibration::LEGEND;
+        base.joints[2].holding = Some(measured);
+        let s = Scenario::parse("x", LINE).unwrap();
+        let believed = s.believed_calibration(&base);
+        assert_eq!(believed.joints[2].holding, Some(measured));
+        assert_ne!(believed.joints[1].holding, Some(measured));
+    }
+
+    #[test]
     fn every_shipped_scenario_loads() {
         let files = list(&shipped_dir()).unwrap();
         assert!(!files.is_empty());

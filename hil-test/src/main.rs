@@ -107,9 +107,31 @@ enum SweepCommand {
         #[arg(required = true)]
         dirs: Vec<PathBuf>,
     },
+    /// Print studies' figures as a Markdown table: position RMS / max (mm) of each run, one
+    /// parameter's values down and another's across, bold where the run passed.
+    Table {
+        /// Results folders (each with its results.csv), their columns side by side.
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        /// The parameter whose values make the rows.
+        #[arg(long)]
+        rows: String,
+        /// The parameter whose values make the columns of each folder.
+        #[arg(long)]
+        columns: String,
+    },
 }
 
 fn sweep(args: &SweepArgs) -> Result<ExitCode> {
+    if let Some(SweepCommand::Table {
+        dirs,
+        rows,
+        columns,
+    }) = &args.command
+    {
+        out(&sweep::table::table(dirs, rows, columns)?)?;
+        return Ok(ExitCode::SUCCESS);
+    }
     if let Some(SweepCommand::Merge { out: dir, dirs }) = &args.command {
         let merged = sweep::merge::merge(dir, dirs)?;
         out(&format!(
@@ -121,7 +143,7 @@ fn sweep(args: &SweepArgs) -> Result<ExitCode> {
         return Ok(ExitCode::SUCCESS);
     }
     let Some(file) = &args.file else {
-        anyhow::bail!("name a sweep file (`lynx-hil sweep SWEEP.toml`) or `merge`");
+        anyhow::bail!("name a sweep file (`lynx-hil sweep SWEEP.toml`), `merge` or `table`");
     };
     let stem = file.file_stem().and_then(|s| s.to_str()).unwrap_or("sweep");
     let options = sweep::run::Options {

@@ -1,7 +1,8 @@
 //! The plant's fast speed against its reference over every shipped physics scenario: the
 //! same pairs touch, the judged position RMS and max of the runs in free motion (no contact)
-//! stay within the bounds the plant's documentation of `PlantSpeed::Fast` gives, and a fast
-//! run repeats itself exactly. After a collision the two speeds' contact dynamics part ways
+//! stay within the bounds the plant's documentation of `PlantSpeed::Fast` gives, every run
+//! ends in the same outcome, a run with parts on the table is the reference exactly (a part
+//! in contact keeps every step full), and a fast run repeats itself exactly. After a collision the two speeds' contact dynamics part ways
 //! (a crash into the table differs by centimetres): there the pair that touches is the check.
 
 use lynx_hil::scenario::Scenario;
@@ -18,8 +19,25 @@ fn fast_plant_agrees_with_the_reference_in_every_shipped_scenario() {
     let files = physics_scenarios().expect("shipped scenarios");
     assert!(files.len() > 20, "only {} physics scenarios", files.len());
     let rows = compare(&files).expect("runs");
+    let with_parts: Vec<String> = files
+        .iter()
+        .map(|f| Scenario::load(f).expect("load"))
+        .filter(|s| !s.environment.parts.is_empty())
+        .map(|s| s.name)
+        .collect();
+    assert!(with_parts.len() >= 3, "only {with_parts:?} have parts");
     println!("{}", table(&rows));
     for r in &rows {
+        assert_eq!(
+            r.reference.outcome, r.fast.outcome,
+            "{}: the fast plant changes the outcome",
+            r.scenario
+        );
+        if with_parts.contains(&r.scenario) {
+            // A part resting on the table is a contact within reach from the first step,
+            // so every step is a full one: the fast plant is the reference exactly.
+            assert_eq!(r.reference, r.fast, "{}: parts in a fast step", r.scenario);
+        }
         assert!(
             r.same_contacts(),
             "{}: contacts {:?} (reference) vs {:?} (fast)",

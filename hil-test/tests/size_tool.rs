@@ -502,7 +502,8 @@ fn bench_agreement_shows_both_plant_speeds_and_their_differences() {
     assert_eq!(
         header,
         [
-            "scenario", "rms_ref", "rms_fast", "d_rms", "max_ref", "max_fast", "d_max", "contacts"
+            "scenario", "rms_ref", "rms_fast", "d_rms", "max_ref", "max_fast", "d_max", "d_place",
+            "outcome;", "contacts"
         ]
     );
     let row: Vec<&str> = lines.next().unwrap_or("").split_whitespace().collect();
@@ -512,7 +513,7 @@ fn bench_agreement_shows_both_plant_speeds_and_their_differences() {
     assert!((mm(6) - (mm(5) - mm(4)).abs()).abs() < 2e-4, "{out}");
     let cut = lines.next().unwrap_or("");
     assert!(
-        cut.ends_with("finger_left / table, finger_right / table"),
+        cut.ends_with("collision; finger_left / table, finger_right / table"),
         "{out}"
     );
     assert!(out.contains("contacts differ in 0 of 2 scenarios"), "{out}");

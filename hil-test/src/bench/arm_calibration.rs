@@ -158,7 +158,7 @@ impl ArmCalibration {
         g.min_us = keys.min_us.unwrap_or(g.min_us);
         g.max_us = keys.max_us.unwrap_or(g.max_us);
         // The firmware's own checks name the servo, the field, the value and the limit.
-        Servos::new(&cal).map_err(|e| anyhow::anyhow!("{e}"))?;
+        Servos::new(&cal)?;
         Ok(ArmCalibration {
             firmware: cal,
             physical,

@@ -324,9 +324,9 @@ fn contact_matches(s: &Scenario, log: &RunLog, v: &mut Verdict) -> bool {
     let Some(pair) = &s.expected_contact else {
         return true;
     };
-    let touched = log.contacts.keys().any(|k| same_pair(k, pair));
+    let touched = log.contacts.keys().any(|k| k.same_bodies(pair));
     if !touched {
-        let seen: Vec<&str> = log.contacts.keys().map(String::as_str).collect();
+        let seen: Vec<String> = log.contacts.keys().map(ToString::to_string).collect();
         v.misses.push(format!(
             "expected contact `{pair}`, but the contacts were: {}",
             if seen.is_empty() {
@@ -337,14 +337,4 @@ fn contact_matches(s: &Scenario, log: &RunLog, v: &mut Verdict) -> bool {
         ));
     }
     touched
-}
-
-/// "a / b" names the same pair as "b / a".
-fn same_pair(a: &str, b: &str) -> bool {
-    let split = |x: &str| {
-        let mut v: Vec<String> = x.split('/').map(|p| p.trim().to_string()).collect();
-        v.sort();
-        v
-    };
-    split(a) == split(b)
 }

@@ -8,7 +8,7 @@ use std::collections::BTreeMap;
 use lynx_plant::{PartShape, Pose};
 
 use super::Verdict;
-use super::reference::angle_between;
+use super::reference::{angle_between, distance};
 use crate::lockstep::RunLog;
 use crate::record::Sample;
 use crate::scenario::parts::{PartContact, classify};
@@ -37,9 +37,7 @@ pub(super) fn judge(
 ) -> PartsOutcome {
     let mut out = PartsOutcome::default();
     for (pair, n) in &log.part_contacts {
-        let mut names = pair.split(" / ");
-        let (a, b) = (names.next().unwrap_or(""), names.next().unwrap_or(""));
-        match classify(&s.environment, a, b) {
+        match classify(&s.environment, &pair.a, &pair.b) {
             PartContact::Astray => v.check(false, || {
                 format!("a part touched what it should not: {pair} in {n} steps")
             }),
@@ -73,7 +71,7 @@ pub(super) fn judge(
             continue;
         };
         let goal = target.pose();
-        let distance = distance(&last.pose, &goal);
+        let distance = distance(&last.pose.translation, &goal.translation);
         let tilt = tilt(&last.pose);
         // A cylinder's turn about its own axis is not seen.
         let angle = match entry.shape {
@@ -123,13 +121,6 @@ fn slipped_out(entry: &PartEntry, track: &[(&Sample, &lynx_plant::PartState)]) -
         .iter()
         .find(|(x, p)| !p.held && x.gripper_opening < narrowest)
         .map(|(x, _)| x.t)
-}
-
-fn distance(a: &Pose, b: &Pose) -> f64 {
-    (0..3)
-        .map(|k| (a.translation[k] - b.translation[k]).powi(2))
-        .sum::<f64>()
-        .sqrt()
 }
 
 /// The angle between a part's own vertical and the world's (rad).

@@ -408,6 +408,11 @@ pub fn norm(v: &[f64; 3]) -> f64 {
     (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()
 }
 
+/// |a - b|.
+pub fn distance(a: &[f64; 3], b: &[f64; 3]) -> f64 {
+    norm(&std::array::from_fn(|i| a[i] - b[i]))
+}
+
 /// The rotation a b^T as its skew part's vector (2 sin(angle) times the axis) and its angle:
 /// trace(a b^T) = 1 + 2 cos(angle), and the skew part keeps it accurate near 0.
 fn relative_rotation(a: &Mat3, b: &Mat3) -> ([f64; 3], f64) {

@@ -28,6 +28,7 @@ use crate::bench::one_line_port::LineStatistics;
 use crate::bench::ssc32::VirtualSsc32;
 use crate::record::{Agreement, Sample};
 use crate::scenario::Scenario;
+use crate::scenario::contact_pair::ContactPair;
 
 use exchange::MotionResult;
 
@@ -53,11 +54,11 @@ pub struct RunLog {
     pub closest: Option<Clearance>,
     /// The smallest clearance between the arm's own links not joined by a joint.
     pub closest_self: Option<Clearance>,
-    /// Contact pairs ("a / b") and the steps they touched in: the arm's collisions.
-    pub contacts: BTreeMap<String, usize>,
+    /// Contact pairs and the steps they touched in: the arm's collisions.
+    pub contacts: BTreeMap<ContactPair, usize>,
     /// A part's contacts with the fingers, the table, obstacles or other parts, and their
     /// steps: not the arm's collisions (the judge tells handling from a part astray).
-    pub part_contacts: BTreeMap<String, usize>,
+    pub part_contacts: BTreeMap<ContactPair, usize>,
     /// What happened on the way (resets...).
     pub notes: Vec<String>,
     /// The preflight's refusal, when the firmware refused a motion.

@@ -11,6 +11,7 @@ use lynx_plant::{Clearance, Contact, DT};
 
 use super::Run;
 use crate::record::{FirmwareState, Sample};
+use crate::scenario::contact_pair::ContactPair;
 use crate::scenario::parts::{self, PartContact};
 
 impl Run<'_> {
@@ -226,10 +227,10 @@ impl Run<'_> {
 }
 
 /// One more step for each pair touching.
-fn count_pairs(counts: &mut BTreeMap<String, usize>, contacts: &[Contact]) {
+fn count_pairs(counts: &mut BTreeMap<ContactPair, usize>, contacts: &[Contact]) {
     for k in contacts {
         *counts
-            .entry(format!("{} / {}", k.body_a, k.body_b))
+            .entry(ContactPair::new(&k.body_a, &k.body_b))
             .or_insert(0) += 1;
     }
 }

@@ -7,6 +7,7 @@
 //! as the seed writes them: z + d1 in frame 0). Obstacles are in the world frame of the
 //! bench (table top at z = 0; the base stands on a pedestal of `mount.pedestal_height`).
 
+pub mod contact_pair;
 mod convert;
 pub mod faults;
 pub mod parts;
@@ -21,6 +22,7 @@ use lynx_plant::Shape;
 use serde::{Deserialize, Serialize};
 
 use crate::record::Outcome;
+use contact_pair::ContactPair;
 pub use parts::{PartEntry, PlaceTarget};
 
 /// A whole scenario file.
@@ -41,7 +43,7 @@ pub struct Scenario {
     /// For `expected = "collision"` (or a fault that is a first contact): the pair that
     /// must touch, as contacts name it (`"finger_left / table"`; either order).
     #[serde(default)]
-    pub expected_contact: Option<String>,
+    pub expected_contact: Option<ContactPair>,
     /// The arm's mount.
     #[serde(default)]
     pub mount: Mount,
@@ -546,7 +548,7 @@ impl Scenario {
 
     /// Parses and validates scenario text.
     pub fn parse(name: &str, text: &str) -> Result<Scenario> {
-        let mut s: Scenario = toml::from_str(text).map_err(|e| anyhow::anyhow!("{e}"))?;
+        let mut s: Scenario = toml::from_str(text)?;
         s.name = name.to_string();
         s.validate()?;
         Ok(s)
@@ -738,6 +740,22 @@ duration = 1.0
         let believed = s.believed_calibration(&base);
         assert_eq!(believed.joints[2].holding, Some(measured));
         assert_ne!(believed.joints[1].holding, Some(measured));
+    }
+
+    #[test]
+    fn an_expected_contact_is_a_pair_of_bodies_named_in_either_order() {
+        let collision = LINE.replace(r#"expected = "pass""#, r#"expected = "collision""#);
+        let with = |pair: &str| {
+            Scenario::parse("x", &format!("expected_contact = \"{pair}\"\n{collision}"))
+        };
+        let s = with("table / finger_left").unwrap();
+        let pair = s.expected_contact.expect("a pair");
+        assert!(pair.same_bodies(&ContactPair::new("finger_left", "table")));
+        let msg = format!("{:#}", with("table").unwrap_err());
+        assert!(
+            msg.contains("expected_contact") && msg.contains("body / body"),
+            "{msg}"
+        );
     }
 
     #[test]

@@ -150,9 +150,6 @@ impl Scenario {
                 "`expected = \"{}\"` needs `expected_contact`, the pair that must touch (\"finger_left / table\")",
                 self.expected.outcome().name()
             ),
-            (Some(pair), true) if pair.split('/').count() != 2 => {
-                bail!("`expected_contact` = \"{pair}\" is not a pair: write \"body / body\"")
-            }
             (Some(_), false) => bail!(
                 "`expected_contact` applies only to a collision or a contact fault (this scenario expects \"{}\")",
                 self.expected.outcome().name()

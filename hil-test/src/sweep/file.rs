@@ -124,7 +124,7 @@ impl Study {
 
     /// Parses and checks sweep text; `dir` is where relative scenario paths start.
     pub fn parse(name: &str, text: &str, dir: &Path) -> Result<Study> {
-        let file: SweepFile = toml::from_str(text).map_err(|e| anyhow::anyhow!("{e}"))?;
+        let file: SweepFile = toml::from_str(text)?;
         if file.parameters.is_empty() {
             bail!("`parameters` is empty: a sweep needs at least one [[parameters]] entry");
         }

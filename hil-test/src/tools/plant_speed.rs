@@ -1,7 +1,9 @@
 //! The agreement of the plant's two speeds: every shipped physics scenario run in the loop
 //! with [`PlantSpeed::Reference`] and with [`PlantSpeed::Fast`], its judged tool position
-//! RMS and max and the pairs that touched, side by side.
+//! RMS and max, the pairs that touched, its outcome and where its parts were placed, side by
+//! side.
 
+use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
@@ -10,6 +12,7 @@ use lynx_plant::PlantSpeed;
 
 use crate::bench::choice::FirmwareChoice;
 use crate::lockstep::observe;
+use crate::record::Outcome;
 use crate::scenario::Scenario;
 
 /// The judged figures of one run.
@@ -21,6 +24,10 @@ pub struct Figures {
     pub max: Option<f64>,
     /// The pairs that touched ("a / b"), sorted.
     pub contacts: Vec<String>,
+    /// What the run ended in (passed, a part dropped, a collision...).
+    pub outcome: Outcome,
+    /// Each placed part's distance from its place target at the end (m), by part name.
+    pub place_errors: BTreeMap<String, f64>,
 }
 
 /// One scenario under both speeds.
@@ -43,6 +50,19 @@ impl Agreement {
     /// |fast - reference| of the max (m), as [`Agreement::rms_delta`].
     pub fn max_delta(&self) -> f64 {
         delta(self.reference.max, self.fast.max)
+    }
+
+    /// The largest |fast - reference| of a part's place error (m); infinite when the two
+    /// runs judged different parts.
+    pub fn place_delta(&self) -> f64 {
+        let (r, f) = (&self.reference.place_errors, &self.fast.place_errors);
+        if r.keys().ne(f.keys()) {
+            return f64::INFINITY;
+        }
+        r.values()
+            .zip(f.values())
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max)
     }
 
     /// Whether the same pairs touched under both speeds.
@@ -78,12 +98,22 @@ pub fn figures(scenario: &Scenario, speed: PlantSpeed) -> Result<Figures> {
     let scalar = firmware.scalar(s.firmware.scalar);
     let port = firmware.start(scalar)?;
     let log = observe(&s, port, format!("{} ({})", firmware.name(), scalar.name()))?;
-    let contacts = log.contacts.keys().cloned().collect();
-    let record = crate::judge::evaluate(&s, log)?;
+    let contacts = log.contacts.keys().map(ToString::to_string).collect();
+    let summary = crate::judge::evaluate(&s, log)?.summary;
+    let place_errors = summary
+        .metrics
+        .iter()
+        .filter_map(|(k, v)| {
+            let part = k.strip_prefix("part_")?.strip_suffix("_place_error_m")?;
+            Some((part.to_string(), *v))
+        })
+        .collect();
     Ok(Figures {
-        rms: record.summary.position_rms,
-        max: record.summary.position_max,
+        rms: summary.position_rms,
+        max: summary.position_max,
         contacts,
+        outcome: summary.actual,
+        place_errors,
     })
 }
 
@@ -107,8 +137,8 @@ pub fn table(rows: &[Agreement]) -> String {
     let width = super::realtime::scenario_width(rows.iter().map(|r| r.scenario.as_str()));
     let mm = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{:.4}", v * 1e3));
     let mut s = format!(
-        "{:<width$} {:>9} {:>9} {:>8} {:>9} {:>9} {:>8}  contacts\n",
-        "scenario", "rms_ref", "rms_fast", "d_rms", "max_ref", "max_fast", "d_max"
+        "{:<width$} {:>9} {:>9} {:>8} {:>9} {:>9} {:>8} {:>8}  outcome; contacts\n",
+        "scenario", "rms_ref", "rms_fast", "d_rms", "max_ref", "max_fast", "d_max", "d_place"
     );
     for r in rows {
         let contacts = if r.same_contacts() {
@@ -119,9 +149,23 @@ pub fn table(rows: &[Agreement]) -> String {
                 r.reference.contacts, r.fast.contacts
             )
         };
+        let outcome = if r.reference.outcome == r.fast.outcome {
+            r.fast.outcome.name().to_string()
+        } else {
+            format!(
+                "DIFFER: reference {}, fast {}",
+                r.reference.outcome.name(),
+                r.fast.outcome.name()
+            )
+        };
+        let place = if r.fast.place_errors.is_empty() && r.reference.place_errors.is_empty() {
+            "-".to_string()
+        } else {
+            format!("{:.4}", r.place_delta() * 1e3)
+        };
         let _ = writeln!(
             s,
-            "{:<width$} {:>9} {:>9} {:>8.4} {:>9} {:>9} {:>8.4}  {}",
+            "{:<width$} {:>9} {:>9} {:>8.4} {:>9} {:>9} {:>8.4} {:>8}  {outcome}; {contacts}",
             r.scenario,
             mm(r.reference.rms),
             mm(r.fast.rms),
@@ -129,7 +173,7 @@ pub fn table(rows: &[Agreement]) -> String {
             mm(r.reference.max),
             mm(r.fast.max),
             r.max_delta() * 1e3,
-            contacts
+            place,
         );
     }
     let worst = |f: fn(&Agreement) -> f64| rows.iter().map(f).fold(0.0, f64::max) * 1e3;

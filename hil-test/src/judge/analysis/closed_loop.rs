@@ -8,16 +8,12 @@ use lynx_plant::ArmModel;
 
 use super::{Metrics, Paths};
 use crate::judge::Verdict;
-use crate::judge::reference::Reference;
+use crate::judge::reference::{Reference, distance};
 use crate::lockstep::RunLog;
 use crate::scenario::Scenario;
 
 /// Points of the drawn loop.
 const LOOP_POINTS: usize = 2000;
-
-fn distance(a: &[f64; 3], b: &[f64; 3]) -> f64 {
-    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
-}
 
 /// The loop's figures and the checks.
 #[allow(

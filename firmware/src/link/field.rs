@@ -6,7 +6,7 @@ use core::fmt;
 use serde::{Deserialize, Serialize};
 
 use crate::gravity::{GravityError, GravityField, SegmentName};
-use crate::servo::{CalibrationError, CalibrationField, Measured};
+use crate::servo::{CalibrationError, CalibrationField};
 use crate::trajectory::{MIN_AXIS_DISTANCE, Parameter, TrajectoryError};
 
 /// A field of a message or of the running loop, for error reports.
@@ -404,13 +404,7 @@ impl From<CalibrationError> for InvalidField {
                 max,
                 measured,
                 ..
-            } => {
-                let read = match measured {
-                    Measured::Value => value,
-                    Measured::Magnitude => value.abs(),
-                };
-                range(Field::from(field), channel, read, min, max)
-            }
+            } => range(Field::from(field), channel, measured.read(value), min, max),
             CalibrationError::BadDirection { channel, value, .. } => InvalidField {
                 field: Field::Direction,
                 index: Some(channel),

@@ -308,6 +308,16 @@ pub enum Measured {
     Magnitude,
 }
 
+impl Measured {
+    /// What the range check compares with its limits: `value` itself or its magnitude.
+    pub fn read(self, value: f32) -> f32 {
+        match self {
+            Measured::Value => value,
+            Measured::Magnitude => value.abs(),
+        }
+    }
+}
+
 impl fmt::Display for CalibrationError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match *self {
@@ -470,11 +480,7 @@ pub(super) fn check_range(
             field,
         });
     }
-    let read = match measured {
-        Measured::Value => value,
-        Measured::Magnitude => value.abs(),
-    };
-    if !(min..=max).contains(&read) {
+    if !(min..=max).contains(&measured.read(value)) {
         return Err(CalibrationError::OutOfRange {
             servo,
             channel,

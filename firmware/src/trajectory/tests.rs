@@ -258,3 +258,77 @@ fn bad_parameters_are_refused_with_the_field() {
         })
     ));
 }
+
+#[test]
+fn circle_axes_are_held_to_a_thousandth_of_orthonormal() {
+    let (r, z) = (Robot::<f64>::lynx(), Joints::<f64>::zeros());
+    let tilted = |by: f32| {
+        let mut c = seed_orientation_circle();
+        if let MotionSpec::Circle { u, .. } = &mut c {
+            // Leaning `u` towards `v` by `by`: their dot product is about `by`.
+            *u = [0.0, by, libm::sqrtf(1.0 - by * by)];
+        }
+        c
+    };
+    assert!(Motion::new(&tilted(5e-4), &r, &z).is_ok());
+    assert!(matches!(
+        Motion::new(&tilted(2e-3), &r, &z),
+        Err(TrajectoryError::NotOrthonormal { deviation }) if (deviation - 2e-3).abs() < 1e-5
+    ));
+}
+
+#[test]
+fn waypoint_motions_need_two_points_and_at_most_the_longest_duration_in_all() {
+    let (r, z) = (Robot::<f64>::lynx(), Joints::<f64>::zeros());
+    let joint = |durations: &[f32]| {
+        let points = durations
+            .iter()
+            .map(|&duration| JointWaypoint {
+                q: [0.0; 5],
+                duration,
+            })
+            .collect();
+        MotionSpec::JointWaypoints {
+            points,
+            scaling: TimeScaling::Quintic,
+        }
+    };
+    assert_eq!(
+        Motion::new(&joint(&[0.0]), &r, &z).err(),
+        Some(TrajectoryError::TooFewWaypoints { count: 1 })
+    );
+    // Each segment within MAX_DURATION, their sum not.
+    assert!(Motion::new(&joint(&[0.0, 300.0, 300.0]), &r, &z).is_ok());
+    assert_eq!(
+        Motion::new(&joint(&[0.0, 400.0, 400.0]), &r, &z).err(),
+        Some(TrajectoryError::OutOfRange {
+            field: Parameter::TotalDuration,
+            value: 800.0,
+            limit: MAX_DURATION,
+        })
+    );
+    let cartesian = |x: f32, duration: f32| {
+        let points = [0.0, x]
+            .iter()
+            .map(|&x| CartesianWaypoint {
+                position: [0.2 + x, 0.0, 0.2],
+                pitch: 0.0,
+                roll: 0.0,
+                duration,
+            })
+            .collect();
+        MotionSpec::CartesianWaypoints {
+            points,
+            scaling: TimeScaling::Quintic,
+        }
+    };
+    // 1 m in 0.2 s is 5 m/s, within MAX_SPEED; in 0.05 s it is 20 m/s.
+    assert!(Motion::new(&cartesian(1.0, 0.2), &r, &z).is_ok());
+    assert!(matches!(
+        Motion::new(&cartesian(1.0, 0.05), &r, &z),
+        Err(TrajectoryError::OutOfRange {
+            field: Parameter::SegmentSpeed,
+            ..
+        })
+    ));
+}

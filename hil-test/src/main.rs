@@ -123,25 +123,28 @@ enum SweepCommand {
 }
 
 fn sweep(args: &SweepArgs) -> Result<ExitCode> {
-    if let Some(SweepCommand::Table {
-        dirs,
-        rows,
-        columns,
-    }) = &args.command
-    {
-        out(&sweep::table::table(dirs, rows, columns)?)?;
-        return Ok(ExitCode::SUCCESS);
+    match &args.command {
+        Some(SweepCommand::Table {
+            dirs,
+            rows,
+            columns,
+        }) => out(&sweep::table::table(dirs, rows, columns)?)?,
+        Some(SweepCommand::Merge { out: dir, dirs }) => {
+            let merged = sweep::merge::merge(dir, dirs)?;
+            out(&format!(
+                "{} samples merged from {} folders\npage: {}\n",
+                merged.rows.len(),
+                dirs.len(),
+                merged.page.display()
+            ))?;
+        }
+        None => return sweep_study(args),
     }
-    if let Some(SweepCommand::Merge { out: dir, dirs }) = &args.command {
-        let merged = sweep::merge::merge(dir, dirs)?;
-        out(&format!(
-            "{} samples merged from {} folders\npage: {}\n",
-            merged.rows.len(),
-            dirs.len(),
-            merged.page.display()
-        ))?;
-        return Ok(ExitCode::SUCCESS);
-    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `lynx-hil sweep SWEEP.toml`: runs a study (or measures its scaling).
+fn sweep_study(args: &SweepArgs) -> Result<ExitCode> {
     let Some(file) = &args.file else {
         anyhow::bail!("name a sweep file (`lynx-hil sweep SWEEP.toml`), `merge` or `table`");
     };

@@ -280,12 +280,14 @@ impl<T: Real> Tracker<T> {
         {
             return T::one();
         }
-        let up = ((self.elapsed + config.period) / config.ramp).min(T::one());
+        let up = (self.elapsed + config.period)
+            .quotient(config.ramp)
+            .min(T::one());
         // Stopping distance in motion time from a time scale s at deceleration 1 / ramp is
         // s^2 ramp / 2; a floor keeps the end reachable in finite time.
         let remaining = (motion.duration() - self.tau).max(T::zero());
-        let down =
-            crate::scalar::sqrt(from_f64::<T>(2.0) * remaining / config.ramp).max(from_f64(0.05));
+        let down = crate::scalar::sqrt((from_f64::<T>(2.0) * remaining).quotient(config.ramp))
+            .max(from_f64(0.05));
         up.min(down).min(T::one())
     }
 
@@ -336,7 +338,7 @@ impl<T: Real> Tracker<T> {
         for i in 0..JOINTS {
             let rate = qdot_nominal[i].abs() * scale;
             if rate > robot.max_speed[i] {
-                scale *= robot.max_speed[i] / rate;
+                scale *= robot.max_speed[i].quotient(rate);
             }
         }
         let mut tau_next = (self.tau + scale * dt).min(motion.duration());
@@ -346,14 +348,16 @@ impl<T: Real> Tracker<T> {
         if !step {
             let mut ratio = T::one();
             for i in 0..JOINTS {
-                let r = (q_next[i] - self.q[i]).abs() / (robot.max_speed[i] * dt);
+                let r = (q_next[i] - self.q[i])
+                    .abs()
+                    .quotient(robot.max_speed[i] * dt);
                 if r > ratio {
                     ratio = r;
                 }
             }
             if ratio > T::one() {
-                tau_next = self.tau + (tau_next - self.tau) / ratio;
-                scale /= ratio;
+                tau_next = self.tau + (tau_next - self.tau).quotient(ratio);
+                scale = scale.quotient(ratio);
                 let retry = self.target(robot, motion, config, &now, at_q.as_ref(), tau_next)?;
                 // Whatever is left over is cut off: the limit is never exceeded.
                 q_next = Joints::from_fn(|i, _| {
@@ -377,7 +381,7 @@ impl<T: Real> Tracker<T> {
         let qdot = if step {
             robot.max_speed
         } else {
-            (q_next - self.q) / dt
+            (q_next - self.q).map(|x| x.quotient(dt))
         };
         self.q = q_next;
         self.tau = tau_next;
@@ -390,7 +394,7 @@ impl<T: Real> Tracker<T> {
             q: q_next,
             qdot,
             tau: tau_next,
-            slowdown: scale / config.speed_scale.max(from_f64(1e-6)),
+            slowdown: scale.quotient(config.speed_scale.max(from_f64(1e-6))),
             sigma_min: sigma_at,
             quality,
             limited,
@@ -446,7 +450,7 @@ impl<T: Real> Tracker<T> {
                 );
                 // The feed-forward twist over the motion time actually advanced (shorter than
                 // scale * dt at the motion's end).
-                let advance = (tau - self.tau) / config.period;
+                let advance = (tau - self.tau).quotient(config.period);
                 let xi = twist_of(c0) * advance
                     + Twist::from_fn(|r, _| {
                         if r < 3 {

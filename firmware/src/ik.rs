@@ -298,7 +298,7 @@ pub fn solve<T: Real>(
     // How far from feasible: the approach axis' angle out of the plane, or the wrist
     // centre's distance from it over a3, whichever is larger.
     let angle_a = a.dot(&n).abs().clamp(T::zero(), T::one()).arcsin();
-    let angle_w = w.dot(&n).abs() / robot.a3;
+    let angle_w = w.dot(&n).abs().quotient(robot.a3);
     let angle = if angle_a > angle_w { angle_a } else { angle_w };
     if angle > config.orientation_tolerance {
         return Err(IkError::OrientationInfeasible {
@@ -319,7 +319,9 @@ pub fn solve<T: Real>(
             distance: to_f32(dist - inner),
         });
     }
-    let s3 = ((a2 * a2 + a3 * a3 - d2) / (from_f64::<T>(2.0) * a2 * a3)).clamp(-T::one(), T::one());
+    let s3 = (a2 * a2 + a3 * a3 - d2)
+        .quotient(from_f64::<T>(2.0) * a2 * a3)
+        .clamp(-T::one(), T::one());
     let c3_abs = sqrt(T::one() - s3 * s3);
     let mut branches: Vec<Branch<T>, 4> = Vec::new();
     for base in [Base::Front, Base::Back] {

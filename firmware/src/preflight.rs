@@ -310,8 +310,8 @@ pub fn run<T: Real>(
             let dt = t - prev_t;
             if dt > T::zero() {
                 for i in 0..JOINTS {
-                    let rate = (q[i] - previous[i]).abs() / dt * config.speed_scale;
-                    let ratio = rate / robot.max_speed[i];
+                    let rate = (q[i] - previous[i]).abs().quotient(dt) * config.speed_scale;
+                    let ratio = rate.quotient(robot.max_speed[i]);
                     if ratio > peak {
                         peak = ratio;
                     }

@@ -127,6 +127,33 @@ pub trait Real: RealField + Copy {
         (0..k.unsigned_abs()).fold(self, |x, _| x * factor)
     }
 
+    /// `self / d`: a division by default; fixed point divides without a 64-bit division
+    /// ([`fixed::quotient`], saturating where `/` would overflow or panic).
+    #[inline]
+    fn quotient(self, d: Self) -> Self {
+        self / d
+    }
+
+    /// The sum of the products of `pairs`: a dot product. In floating point the products
+    /// are added in order, starting from the first (zero for none); fixed point sums them
+    /// exactly and rounds once ([`fixed::sum_of_products`]).
+    #[inline]
+    fn sum_of_products(pairs: impl IntoIterator<Item = (Self, Self)>) -> Self {
+        pairs
+            .into_iter()
+            .map(|(x, y)| x * y)
+            .reduce(|acc, p| acc + p)
+            .unwrap_or_else(Self::zero)
+    }
+
+    /// `self` minus the products of `pairs`, as the inner loops of a factorisation or a
+    /// substitution compute it. In floating point one product is subtracted after another,
+    /// in order; fixed point sums them exactly and rounds once ([`fixed::sum_of_products`]).
+    #[inline]
+    fn minus_products(self, pairs: impl IntoIterator<Item = (Self, Self)>) -> Self {
+        pairs.into_iter().fold(self, |acc, (x, y)| acc - x * y)
+    }
+
     /// `sqrt(self^2 + b^2)` without overflowing the squares: what [`hypot`] computes.
     #[inline]
     fn hypotenuse(self, b: Self) -> Self {
@@ -241,6 +268,12 @@ where
         fixed::as_f32::<Self>(self.to_bits())
     }
 
+    /// Nearest value, saturated, in integer arithmetic ([`fixed::of_micros`]).
+    #[inline]
+    fn of_micros(us: u32) -> Self {
+        Self::from_bits(fixed::of_micros::<Self>(us))
+    }
+
     /// Fixed point has no NaN and no infinity.
     #[inline]
     fn finite(self) -> bool {
@@ -276,6 +309,27 @@ where
     #[inline]
     fn scale_by_power_of_two(self, k: i32) -> Self {
         Self::from_bits(fixed::scale_by_power_of_two(self.to_bits(), k))
+    }
+
+    /// Within half a unit in the last place plus a relative 4e-8, saturated
+    /// ([`fixed::quotient`]).
+    #[inline]
+    fn quotient(self, d: Self) -> Self {
+        Self::from_bits(fixed::quotient::<Self>(self.to_bits(), d.to_bits()))
+    }
+
+    /// Exact sum, rounded once to nearest and saturated ([`fixed::sum_of_products`]).
+    #[inline]
+    fn sum_of_products(pairs: impl IntoIterator<Item = (Self, Self)>) -> Self {
+        let bits = pairs.into_iter().map(|(x, y)| (x.to_bits(), y.to_bits()));
+        Self::from_bits(fixed::sum_of_products::<Self>(0, false, bits))
+    }
+
+    /// Exact difference, rounded once to nearest and saturated ([`fixed::sum_of_products`]).
+    #[inline]
+    fn minus_products(self, pairs: impl IntoIterator<Item = (Self, Self)>) -> Self {
+        let bits = pairs.into_iter().map(|(x, y)| (x.to_bits(), y.to_bits()));
+        Self::from_bits(fixed::sum_of_products::<Self>(self.to_bits(), true, bits))
     }
 
     /// Saturated at the largest value; within half a unit in the last place plus a

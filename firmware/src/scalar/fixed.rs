@@ -73,6 +73,42 @@ pub(super) fn mulhi(a: i32, b: i32) -> i32 {
     ah * bh + ((ah * bl) >> 16) + ((al * bh) >> 16)
 }
 
+/// The exact 64-bit product of two 32-bit integers from four 16x16 products: the M0 has no
+/// 32x32->64 multiply, and `i64` arithmetic calls `__aeabi_lmul`, a 64x64 product. No partial
+/// product overflows: `ah bh` is within 2^30 in magnitude, `ah bl` and `al bh` within 2^31
+/// (a signed high half times an unsigned low one), and `al bl` fits in `u32`.
+#[inline(always)]
+fn widening_mul(a: i32, b: i32) -> i64 {
+    let (ah, al) = (a >> 16, a & 0xffff);
+    let (bh, bl) = (b >> 16, b & 0xffff);
+    let low = i64::from((al as u32) * (bl as u32));
+    let cross = i64::from(ah * bl) + i64::from(al * bh);
+    (i64::from(ah * bh) << 32) + (cross << 16) + low
+}
+
+/// `start + sign * sum(x y)` over `pairs` (raw bits of numbers with `T::FRAC` fractional
+/// bits), rounded once to nearest and saturated: the products are summed exactly in 64 bits.
+/// Rounding each product first, as a loop of fixed-point multiplications does, errs by up to
+/// one unit per product, always downwards; here the whole sum is within half a unit.
+///
+/// Each product is below 2^62 in magnitude, so the 64-bit sum holds any two; the solver's
+/// sums have at most six terms, of values below 2^7 (products below 2^(2 (7 + FRAC)), 2^56
+/// in I11F21), far from the limit. In debug builds an overflow would panic.
+#[inline(always)]
+pub fn sum_of_products<T: FracBits>(
+    start: i32,
+    subtract: bool,
+    pairs: impl IntoIterator<Item = (i32, i32)>,
+) -> i32 {
+    let mut sum: i64 = 0;
+    for (x, y) in pairs {
+        sum += widening_mul(x, y);
+    }
+    let total = (i64::from(start) << T::FRAC) + if subtract { -sum } else { sum };
+    let rounded = (total + (1i64 << (T::FRAC - 1))) >> T::FRAC;
+    rounded.clamp(i64::from(i32::MIN), i64::from(i32::MAX)) as i32
+}
+
 /// Product of two Q30 numbers in Q30, within 12 units (1.1e-8) below the exact product. The
 /// callers keep every product below 2 in magnitude.
 #[inline(always)]
@@ -281,6 +317,49 @@ pub fn reciprocal<T: FracBits>(x: i32) -> i32 {
     };
     let magnitude = magnitude.min(i32::MAX as u32) as i32;
     if x < 0 { -magnitude } else { magnitude }
+}
+
+/// n/d of the bits of two fixed-point numbers, in the same format, rounded to nearest and
+/// saturated (also for d = 0, where `/` would panic; 0/0 is 0): |d| normalised to E in
+/// [1, 2) for `recip_q30`, then one exact 64-bit product with n and a shift.
+///
+/// Within half a unit in the last place plus a relative 4e-8 (the reciprocal's 2e-8 of a
+/// value in (1/2, 1]), against 200 to 300 instructions of a `/` on the M0 (a 64-bit
+/// division): about half as many.
+pub fn quotient<T: FracBits>(n: i32, d: i32) -> i32 {
+    let a = d.unsigned_abs();
+    if a == 0 {
+        return match n {
+            0 => 0,
+            n if n > 0 => i32::MAX,
+            _ => i32::MIN,
+        };
+    }
+    // |d| = e 2^-s with e in [2^30, 2^31); |d| = 2^31 is the one case with s = -1.
+    let (e, s) = if a >= 1 << 31 {
+        ((a >> 1) as i32, -1)
+    } else {
+        let s = leading_zeros(a) as i32 - 1;
+        ((a << s) as i32, s)
+    };
+    // n 2^FRAC / |d| = n y 2^(FRAC + s - 60), y = 2^60 / e in Q30; the shift is at least
+    // 60 - 28 - 30 = 2 for every supported format.
+    // Rounded as (x + 2^(k-1)) >> k, written (x >> (k-1) + 1) >> 1: the same bits with one
+    // variable 64-bit shift (a call on the M0) instead of two.
+    let y = recip_q30(e);
+    let shift = (60 - T::FRAC as i32 - s) as u32;
+    let magnitude = ((widening_mul(n, y) >> (shift - 1)) + 1) >> 1;
+    let q = if d < 0 { -magnitude } else { magnitude };
+    q.clamp(i64::from(i32::MIN), i64::from(i32::MAX)) as i32
+}
+
+/// `us` microseconds in seconds, as the bits of a number with `T::FRAC` fractional bits,
+/// rounded to nearest and saturated: integer arithmetic, where the default path multiplies
+/// in `f64` (soft double on a core without a double-precision FPU).
+pub fn of_micros<T: FracBits>(us: u32) -> i32 {
+    const MICROS: u64 = 1_000_000;
+    let seconds = ((u64::from(us) << T::FRAC) + MICROS / 2) / MICROS;
+    seconds.min(i32::MAX as u64) as i32
 }
 
 /// pi/2 in Q30.
@@ -563,6 +642,109 @@ mod tests {
         assert_eq!(reciprocal::<FixedI16F16>(-4 << 16), -(1 << 14));
         assert_eq!(reciprocal::<FixedI16F16>(i32::MIN), -2);
         assert_eq!(reciprocal::<FixedI16F16>(1), i32::MAX);
+    }
+
+    /// Exact reference: the rational n 2^frac / d, rounded to nearest, in f64 from i128.
+    fn exact_quotient(n: i32, d: i32, frac: u32) -> f64 {
+        (i128::from(n) << frac) as f64 / d as f64
+    }
+
+    #[test]
+    fn quotient_is_within_half_an_ulp_and_a_relative_4e_8() {
+        let mut seed = 11u64;
+        for i in 0..300_000 {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1);
+            // Wide operands, then ones of the solver's sizes (|x| < 2^8 in I16F16).
+            let (n, d) = if i % 2 == 0 {
+                ((seed >> 32) as i32, seed as i32)
+            } else {
+                ((seed >> 40) as i32 - (1 << 23), (seed as i32) >> 8)
+            };
+            if d == 0 {
+                continue;
+            }
+            for (got, frac) in [
+                (quotient::<FixedI16F16>(n, d), 16),
+                (quotient::<FixedI8F24>(n, d), 24),
+                (quotient::<simba::scalar::FixedI17F15>(n, d), 15),
+                (quotient::<simba::scalar::FixedI4F28>(n, d), 28),
+            ] {
+                let want = exact_quotient(n, d, frac);
+                let clamped = want.clamp(i32::MIN as f64, i32::MAX as f64);
+                let bound = 0.5 + 4e-8 * clamped.abs() + 1e-9;
+                assert!(
+                    (got as f64 - clamped).abs() <= bound,
+                    "{n} / {d} at {frac} bits: {got} vs {want}"
+                );
+            }
+        }
+        assert_eq!(quotient::<FixedI16F16>(3 << 16, 2 << 16), 3 << 15);
+        assert_eq!(quotient::<FixedI16F16>(-1 << 16, 4 << 16), -(1 << 14));
+        assert_eq!(quotient::<FixedI16F16>(1 << 16, 0), i32::MAX);
+        assert_eq!(quotient::<FixedI16F16>(-1, 0), i32::MIN);
+        assert_eq!(quotient::<FixedI16F16>(0, 0), 0);
+        assert_eq!(quotient::<FixedI16F16>(i32::MAX, 1), i32::MAX);
+        assert_eq!(quotient::<FixedI16F16>(1 << 16, i32::MIN), -2);
+    }
+
+    #[test]
+    fn sum_of_products_is_the_exact_sum_rounded_once() {
+        let mut seed = 5u64;
+        for i in 0..200_000 {
+            let mut pairs = [(0i32, 0i32); 6];
+            for p in pairs.iter_mut() {
+                seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1);
+                // Full-range factors for a single product, solver-sized ones for six.
+                *p = if i % 3 == 0 {
+                    ((seed >> 32) as i32, seed as i32)
+                } else {
+                    ((seed >> 40) as i32 - (1 << 23), (seed as i32) >> 8)
+                };
+            }
+            let terms = if i % 3 == 0 { 1 } else { 6 };
+            let start = (seed >> 13) as i32 >> 4;
+            for subtract in [false, true] {
+                let mut exact = i128::from(start) << 16;
+                for &(x, y) in &pairs[..terms] {
+                    let p = i128::from(x) * i128::from(y);
+                    exact += if subtract { -p } else { p };
+                }
+                // Round half up, as an arithmetic shift of the sum plus one half does.
+                let want = ((exact + (1 << 15)) >> 16).clamp(i32::MIN.into(), i32::MAX.into());
+                let got =
+                    sum_of_products::<FixedI16F16>(start, subtract, pairs[..terms].iter().copied());
+                assert_eq!(
+                    i128::from(got),
+                    want,
+                    "{start} {subtract} {:?}",
+                    &pairs[..terms]
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn of_micros_is_the_nearest_number_of_seconds() {
+        for us in (0..u32::MAX - 99_991)
+            .step_by(99_991)
+            .chain([0, 1, 7, 20_000, 999_999])
+        {
+            for (got, frac) in [
+                (of_micros::<FixedI16F16>(us), 16),
+                (of_micros::<FixedI8F24>(us), 24),
+            ] {
+                let want = (us as f64 * 1e-6 * (1u64 << frac) as f64).min(i32::MAX as f64);
+                assert!(
+                    (got as f64 - want).abs() <= 0.5,
+                    "{us} us at {frac} bits: {got} vs {want}"
+                );
+            }
+        }
+        // 20 ms is 1310.72 units of 2^-16 s.
+        assert_eq!(of_micros::<FixedI16F16>(20_000), 1311);
+        // 4295 s fits in I16F16; past 128 s, I8F24 saturates.
+        assert_eq!(of_micros::<FixedI16F16>(u32::MAX), 281_474_977);
+        assert_eq!(of_micros::<FixedI8F24>(u32::MAX), i32::MAX);
     }
 
     #[test]

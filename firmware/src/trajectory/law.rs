@@ -30,7 +30,7 @@ pub(super) fn cartesian<T: Real>(
     }
     let theta = atan2(y, x);
     // Equation 6, with the division by r^2 split to stay in fixed-point range.
-    let theta_rate = (x / r * velocity[1] - y / r * velocity[0]) / r;
+    let theta_rate = (x.quotient(r) * velocity[1] - y.quotient(r) * velocity[0]).quotient(r);
     let euler = Euler {
         theta,
         phi: pitch.0,
@@ -118,10 +118,10 @@ impl<T: Real> Trajectory<T> for Motion<T> {
                 end,
                 orientation,
             } => {
-                let x = tc / self.duration;
+                let x = tc.quotient(self.duration);
                 let p = start + (end - start) * x;
                 let v = if moving {
-                    (end - start) / self.duration
+                    (end - start).map(|c| c.quotient(self.duration))
                 } else {
                     Vector3::zeros()
                 };

@@ -9,12 +9,12 @@ use super::*;
 
 /// s(tau) and ds/dt on one segment of length `d` at local time `tau` in [0, d].
 pub(super) fn scaling<T: Real>(scaling: TimeScaling, tau: T, d: T) -> (T, T) {
-    let x = (tau / d).clamp(T::zero(), T::one());
+    let x = tau.quotient(d).clamp(T::zero(), T::one());
     match scaling {
         TimeScaling::Quintic => {
             let (x2, x3) = (x * x, x * x * x);
             let s = x3 * (from_f64::<T>(10.0) - from_f64::<T>(15.0) * x + from_f64::<T>(6.0) * x2);
-            let ds = from_f64::<T>(30.0) * x2 * (T::one() - x) * (T::one() - x) / d;
+            let ds = (from_f64::<T>(30.0) * x2 * (T::one() - x) * (T::one() - x)).quotient(d);
             (s, ds)
         }
         TimeScaling::Trapezoidal => {

@@ -31,10 +31,7 @@ impl<T: Real, const N: usize> Factor<T, N> {
         let mut l = [[T::zero(); N]; N];
         let mut inv_diag = [T::zero(); N];
         for j in 0..N {
-            let mut d = a[j][j] + shift;
-            for k in 0..j {
-                d -= l[j][k] * l[j][k];
-            }
+            let d = (a[j][j] + shift).minus_products(l[j][..j].iter().map(|&x| (x, x)));
             if !(d > T::zero()) {
                 return None;
             }
@@ -49,10 +46,8 @@ impl<T: Real, const N: usize> Factor<T, N> {
             l[j][j] = ljj;
             inv_diag[j] = r;
             for i in j + 1..N {
-                let mut x = a[i][j];
-                for k in 0..j {
-                    x -= l[i][k] * l[j][k];
-                }
+                let (li, lj) = (&l[i][..j], &l[j][..j]);
+                let x = a[i][j].minus_products(li.iter().copied().zip(lj.iter().copied()));
                 l[i][j] = x * r;
             }
         }
@@ -68,10 +63,7 @@ impl<T: Real, const N: usize> Factor<T, N> {
     /// x <- L^-1 x.
     pub(super) fn forward_mut(&self, x: &mut [T; N]) {
         for i in 0..N {
-            let mut s = x[i];
-            for k in 0..i {
-                s -= self.l[i][k] * x[k];
-            }
+            let s = x[i].minus_products((0..i).map(|k| (self.l[i][k], x[k])));
             x[i] = s * self.inv_diag[i];
         }
     }
@@ -79,10 +71,7 @@ impl<T: Real, const N: usize> Factor<T, N> {
     /// x <- L^-T x.
     pub(super) fn back_mut(&self, x: &mut [T; N]) {
         for i in (0..N).rev() {
-            let mut s = x[i];
-            for k in i + 1..N {
-                s -= self.l[k][i] * x[k];
-            }
+            let s = x[i].minus_products((i + 1..N).map(|k| (self.l[k][i], x[k])));
             x[i] = s * self.inv_diag[i];
         }
     }

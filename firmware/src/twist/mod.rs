@@ -505,7 +505,7 @@ pub fn solve<T: Real>(
             };
             let rs = rw.map(|v| v.scale_by_power_of_two(k));
             let xs = xw.map(|v| v.scale_by_power_of_two(k));
-            sqrt(dot(&rs, &rs) / dot(&xs, &xs))
+            sqrt(dot(&rs, &rs).quotient(dot(&xs, &xs)))
         }
     } else {
         T::zero()

@@ -12,12 +12,7 @@
 use crate::scalar::{Real, sqrt};
 
 pub(super) fn dot<T: Real, const N: usize>(a: &[T; N], b: &[T; N]) -> T {
-    // Started from the first product rather than from zero: one dependent addition fewer.
-    a.iter()
-        .zip(b)
-        .map(|(&x, &y)| x * y)
-        .reduce(|acc, p| acc + p)
-        .unwrap_or_else(T::zero)
+    T::sum_of_products(a.iter().copied().zip(b.iter().copied()))
 }
 
 pub(super) fn amax<T: Real, const N: usize>(v: &[T; N]) -> T {

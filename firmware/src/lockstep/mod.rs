@@ -21,6 +21,7 @@
 //! | `S` | board -> bench | stack high-water mark (u32), stack size (u32) |
 //! | `X` | board -> bench | a panic message (the rest of the frame); the board stops |
 
+pub mod last_words;
 pub mod one_line;
 
 use core::fmt;

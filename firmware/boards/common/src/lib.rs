@@ -18,7 +18,7 @@ use lynx_firmware::link::ScalarKind;
 use lynx_firmware::lockstep::one_line::{
     AnswerCache, Frame, LineDecoder, Request, answer_frame_len, encode_panic, request_frame_len,
 };
-use lynx_firmware::lockstep::{ToBench, ToBoard};
+use lynx_firmware::lockstep::{ToBench, ToBoard, last_words};
 use lynx_firmware::robot::RobotDescription;
 use lynx_firmware::scalar::Real;
 use lynx_firmware::servo::Calibration;
@@ -236,18 +236,13 @@ pub fn halt_one_line<L: SerialLine>(line: &mut L, message: &str) -> ! {
 }
 
 /// A panic's message for [`halt_one_line`], cut to [`MAX_PANIC_LEN`] bytes (its start says
-/// where it happened).
+/// where it happened). Without `core::fmt`: a message formatted at run time is not kept
+/// ([`last_words::panic_text`]).
 pub fn panic_text(info: &core::panic::PanicInfo<'_>) -> heapless::String<MAX_PANIC_LEN> {
-    let mut text = heapless::String::new();
-    // Cut, not failed: `write!` stops at the buffer's end.
-    let _ = core::fmt::Write::write_fmt(&mut text, format_args!("panic: {info}"));
-    text
+    last_words::panic_text(info.location(), info.message().as_str())
 }
 
 /// A hard fault's message for [`halt_one_line`]: where it happened.
 pub fn fault_text(pc: u32) -> heapless::String<32> {
-    let mut text = heapless::String::new();
-    // "hard fault at pc 0x" and eight digits fit.
-    let _ = core::fmt::Write::write_fmt(&mut text, format_args!("hard fault at pc 0x{pc:08x}"));
-    text
+    last_words::fault_text(pc)
 }

@@ -23,8 +23,6 @@
 
 pub mod uart;
 
-use core::fmt::Write;
-
 use cortex_m::peripheral::syst::SystClkSource;
 use lynx_board::{BoardResources, CycleClock, SerialLine};
 use lynx_firmware::link::ScalarKind;
@@ -82,9 +80,7 @@ fn stack_peak() -> u32 {
 /// locks up, and the bench reports a board that stopped answering.
 #[cortex_m_rt::exception]
 unsafe fn HardFault(frame: &cortex_m_rt::ExceptionFrame) -> ! {
-    let mut text: heapless::String<64> = heapless::String::new();
-    let _ = write!(text, "hard fault at pc 0x{:08x}", frame.pc());
-    halt(&text)
+    halt(&lynx_board::fault_text(frame.pc()))
 }
 
 /// Stops the board with `message` in a panic frame on the line (the bench shows it) and
@@ -97,12 +93,9 @@ pub fn halt(message: &str) -> ! {
     }
 }
 
-/// Writes a panic's message into a fixed buffer (truncated) and halts.
+/// Halts with the panic's location and static message ([`lynx_board::panic_text`]).
 pub fn halt_on_panic(info: &core::panic::PanicInfo<'_>) -> ! {
-    let mut text: heapless::String<{ lynx_board::MAX_PANIC_LEN }> = heapless::String::new();
-    // A message longer than the buffer is cut: the start says where it happened.
-    let _ = write!(text, "panic: {info}");
-    halt(&text)
+    halt(&lynx_board::panic_text(info))
 }
 
 /// Runs the firmware in scalar `T` forever: boot, then one poll per period of the bench.

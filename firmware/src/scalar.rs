@@ -127,6 +127,15 @@ pub trait Real: RealField + Copy {
         (0..k.unsigned_abs()).fold(self, |x, _| x * factor)
     }
 
+    /// For fixed point, `self` times a factor with 16 fractional bits, exactly, in 16
+    /// fractional bits (rounded down): the raw product for integer arithmetic where the
+    /// alternative is software floating point, as in the servos' pulses on a core without an
+    /// FPU. `None` for floating point, which computes in its own arithmetic.
+    #[inline]
+    fn product_q16(self, _factor_q16: i32) -> Option<i64> {
+        None
+    }
+
     /// `self / d`: a division by default; fixed point divides without a 64-bit division
     /// ([`fixed::quotient`], saturating where `/` would overflow or panic).
     #[inline]
@@ -309,6 +318,13 @@ where
     #[inline]
     fn scale_by_power_of_two(self, k: i32) -> Self {
         Self::from_bits(fixed::scale_by_power_of_two(self.to_bits(), k))
+    }
+
+    /// `(bits * factor) >> FRAC`: a 64-bit product of a value below 2^31 and a factor below
+    /// 2^31 in magnitude, exact before the shift.
+    #[inline]
+    fn product_q16(self, factor_q16: i32) -> Option<i64> {
+        Some(fixed::widening_mul(self.to_bits(), factor_q16) >> <Self as fixed::FracBits>::FRAC)
     }
 
     /// Within half a unit in the last place plus a relative 4e-8, saturated

@@ -78,12 +78,26 @@ pub(super) fn mulhi(a: i32, b: i32) -> i32 {
 /// product overflows: `ah bh` is within 2^30 in magnitude, `ah bl` and `al bh` within 2^31
 /// (a signed high half times an unsigned low one), and `al bl` fits in `u32`.
 #[inline(always)]
-fn widening_mul(a: i32, b: i32) -> i64 {
+pub(crate) fn widening_mul(a: i32, b: i32) -> i64 {
     let (ah, al) = (a >> 16, a & 0xffff);
     let (bh, bl) = (b >> 16, b & 0xffff);
     let low = i64::from((al as u32) * (bl as u32));
     let cross = i64::from(ah * bl) + i64::from(al * bh);
     (i64::from(ah * bh) << 32) + (cross << 16) + low
+}
+
+/// `x` narrowed to 32 bits, saturated: one comparison of the high word (a 64-bit `clamp`
+/// is two 64-bit comparisons and a check of its bounds on the M0).
+#[inline(always)]
+fn saturate(x: i64) -> i32 {
+    let low = x as i32;
+    if i64::from(low) == x {
+        low
+    } else if x < 0 {
+        i32::MIN
+    } else {
+        i32::MAX
+    }
 }
 
 /// `start + sign * sum(x y)` over `pairs` (raw bits of numbers with `T::FRAC` fractional
@@ -106,7 +120,7 @@ pub fn sum_of_products<T: FracBits>(
     }
     let total = (i64::from(start) << T::FRAC) + if subtract { -sum } else { sum };
     let rounded = (total + (1i64 << (T::FRAC - 1))) >> T::FRAC;
-    rounded.clamp(i64::from(i32::MIN), i64::from(i32::MAX)) as i32
+    saturate(rounded)
 }
 
 /// Product of two Q30 numbers in Q30, within 12 units (1.1e-8) below the exact product. The
@@ -350,7 +364,7 @@ pub fn quotient<T: FracBits>(n: i32, d: i32) -> i32 {
     let shift = (60 - T::FRAC as i32 - s) as u32;
     let magnitude = ((widening_mul(n, y) >> (shift - 1)) + 1) >> 1;
     let q = if d < 0 { -magnitude } else { magnitude };
-    q.clamp(i64::from(i32::MIN), i64::from(i32::MAX)) as i32
+    saturate(q)
 }
 
 /// `us` microseconds in seconds, as the bits of a number with `T::FRAC` fractional bits,

@@ -10,6 +10,17 @@ fn clamp_round(us: f32, min: u16, max: u16) -> u16 {
     libm::roundf(c) as u16
 }
 
+/// 2^16: the scale of the fixed-point path's microseconds.
+const Q16: f32 = 65536.0;
+
+/// Clamps microseconds with 16 fractional bits into `[min, max]` and rounds them to the
+/// nearest (halves up, as `roundf` rounds positive pulses): the fixed-point path of
+/// [`clamp_round`], in integers.
+fn round_q16(us_q16: i64, min: u16, max: u16) -> u16 {
+    let c = us_q16.clamp(i64::from(min) << 16, i64::from(max) << 16);
+    ((c + 0x8000) >> 16) as u16
+}
+
 /// A validated joint servo channel: converts angles and joint speeds to the wire.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct JointServo {
@@ -17,6 +28,13 @@ pub struct JointServo {
     channel: Channel,
     /// `direction / deg_per_us` (us per degree, signed), computed once.
     us_per_deg: f32,
+    /// The same per radian and `zero_us`, with 16 fractional bits: the fixed-point path.
+    /// Within range: |us per rad| <= 57.3 / `DEG_PER_US_MIN` = 5730 < 2^15, and the zero
+    /// within the pulse range below 2^12.
+    us_per_rad_q16: i32,
+    zero_us_q16: i32,
+    /// The pulse at zero angle, computed once.
+    home_us: u16,
 }
 
 impl JointServo {
@@ -43,11 +61,20 @@ impl JointServo {
         if let Some(h) = &cal.holding {
             check_holding(servo, cal.channel, h)?;
         }
-        Ok(JointServo {
+        Ok(JointServo::of_checked(cal, channel))
+    }
+
+    /// The channel of a calibration already checked, with its ratios computed once.
+    fn of_checked(cal: &JointChannel, channel: Channel) -> JointServo {
+        let us_per_deg = f32::from(cal.direction) / cal.deg_per_us;
+        JointServo {
             cal: *cal,
             channel,
-            us_per_deg: f32::from(cal.direction) / cal.deg_per_us,
-        })
+            us_per_deg,
+            us_per_rad_q16: libm::roundf(us_per_deg * DEG_PER_RAD * Q16) as i32,
+            zero_us_q16: libm::roundf(cal.zero_us * Q16) as i32,
+            home_us: clamp_round(cal.zero_us, cal.min_us, cal.max_us),
+        }
     }
 
     /// The channel.
@@ -64,6 +91,13 @@ impl JointServo {
     /// clamped to `[min_us, max_us]` (infinities included), rounded to the nearest us.
     /// NaN is refused.
     pub fn angle_to_pulse<T: Real>(&self, angle: T) -> Result<Pulse, ConvertError> {
+        if let Some(offset) = angle.product_q16(self.us_per_rad_q16) {
+            return Ok(self.pulse(round_q16(
+                offset + i64::from(self.zero_us_q16),
+                self.cal.min_us,
+                self.cal.max_us,
+            )));
+        }
         let a = to_f32(angle);
         if a.is_nan() {
             return Err(ConvertError::NotANumber {
@@ -98,11 +132,7 @@ impl JointServo {
 
     /// The pulse at zero angle (rounded, inside the range by validation).
     pub fn home(&self) -> Pulse {
-        self.pulse(clamp_round(
-            self.cal.zero_us,
-            self.cal.min_us,
-            self.cal.max_us,
-        ))
+        self.pulse(self.home_us)
     }
 
     /// The SSC-32 `S` value for a joint speed (rad/s, sign ignored): `|degrees(speed)| /
@@ -146,6 +176,8 @@ impl JointServo {
 pub struct GripperServo {
     cal: GripperChannel,
     channel: Channel,
+    /// The pulse at zero opening, computed once: every group move starts from it.
+    home_us: u16,
 }
 
 impl GripperServo {
@@ -162,7 +194,16 @@ impl GripperServo {
             Measured::Magnitude,
         )?;
         check_pulses(servo, cal.channel, cal.zero_us, cal.min_us, cal.max_us)?;
-        Ok(GripperServo { cal: *cal, channel })
+        Ok(GripperServo::of_checked(cal, channel))
+    }
+
+    /// The channel of a calibration already checked, with its home pulse computed once.
+    fn of_checked(cal: &GripperChannel, channel: Channel) -> GripperServo {
+        GripperServo {
+            cal: *cal,
+            channel,
+            home_us: clamp_round(cal.zero_us, cal.min_us, cal.max_us),
+        }
     }
 
     /// The channel.
@@ -201,11 +242,7 @@ impl GripperServo {
 
     /// The pulse at zero opening.
     pub fn home(&self) -> Pulse {
-        self.pulse(clamp_round(
-            self.cal.zero_us,
-            self.cal.min_us,
-            self.cal.max_us,
-        ))
+        self.pulse(self.home_us)
     }
 
     /// The `S` value for an opening speed (m/s, sign ignored), like [`JointServo::speed`].
@@ -316,15 +353,13 @@ impl Servos {
             Ok(s) => s,
             // LEGEND is valid (a test guards it); this arm keeps the path free of panics.
             Err(_) => Servos {
-                joints: Calibration::LEGEND.joints.map(|c| JointServo {
-                    cal: c,
-                    channel: Channel(c.channel % CHANNELS),
-                    us_per_deg: f32::from(c.direction) / c.deg_per_us,
-                }),
-                gripper: GripperServo {
-                    cal: Calibration::LEGEND.gripper,
-                    channel: Channel(Calibration::LEGEND.gripper.channel % CHANNELS),
-                },
+                joints: Calibration::LEGEND
+                    .joints
+                    .map(|c| JointServo::of_checked(&c, Channel(c.channel % CHANNELS))),
+                gripper: GripperServo::of_checked(
+                    &Calibration::LEGEND.gripper,
+                    Channel(Calibration::LEGEND.gripper.channel % CHANNELS),
+                ),
             },
         }
     }

@@ -2,7 +2,7 @@
 
 use super::*;
 use crate::robot::RobotDescription;
-use crate::scalar::{Fixed, from_f64};
+use crate::scalar::{Fixed, from_f64, to_f64};
 use proptest::prelude::*;
 use std::string::ToString;
 
@@ -113,6 +113,39 @@ fn fixed_point_angles_give_the_f64_pulses() {
                 j + 1
             );
         }
+    }
+}
+
+#[test]
+fn fixed_point_pulses_are_the_nearest_microsecond_in_integer_arithmetic() {
+    // The reference in f64 from the calibration itself, not from the conversion under test.
+    let s = Servos::legend();
+    for (servo, cal) in s.joints().iter().zip(Calibration::LEGEND.joints.iter()) {
+        let (mut ties, mut clamped) = (0, 0);
+        for k in -20_000..=20_000 {
+            let a = f64::from(k) * 2e-4;
+            let fx: Fixed = from_f64(a);
+            let exact_angle = to_f64(fx);
+            let us = f64::from(cal.zero_us)
+                + f64::from(cal.direction) * exact_angle.to_degrees() / f64::from(cal.deg_per_us);
+            let c = us.clamp(f64::from(cal.min_us), f64::from(cal.max_us));
+            if c != us {
+                clamped += 1;
+            }
+            if (c.fract() - 0.5).abs() < 1e-3 {
+                ties += 1;
+                continue;
+            }
+            let got = servo.angle_to_pulse(fx).unwrap().us();
+            assert_eq!(
+                f64::from(got),
+                c.round(),
+                "channel {} angle {a}",
+                cal.channel
+            );
+        }
+        assert!(ties < 200, "{ties} near-ties");
+        assert!(clamped > 0, "the sweep reaches the pulse limits");
     }
 }
 

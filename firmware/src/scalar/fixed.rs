@@ -282,14 +282,29 @@ fn div_q30(n: u32, d: u32) -> i32 {
     mul30(m, recip_q30(e)).clamp(0, ONE)
 }
 
-/// 1/E in Q30 for E in Q30 in [1, 2) (so in (0.5, 1]): three Newton steps from the linear
-/// estimate 24/17 - 8/17 E (relative error 1/17, then 3.5e-3, 1.2e-5, 1.5e-10). Within
-/// 2e-8 of 1/E.
+/// 1/m in Q30 at the middle m of each 64th of [1, 2): the seeds of [`recip_q30`].
+#[allow(
+    clippy::indexing_slicing,
+    reason = "evaluated at compile time, over the table's own length"
+)]
+const RECIP_SEEDS: [i32; 64] = {
+    let mut t = [0; 64];
+    let mut i = 0;
+    while i < 64 {
+        t[i] = q30(1.0 / (1.0 + (i as f64 + 0.5) / 64.0));
+        i += 1;
+    }
+    t
+};
+
+/// 1/E in Q30 for E in Q30 in [1, 2) (so in (0.5, 1]): two Newton steps from the table's
+/// value at the middle of E's 64th (relative error at most 1/129, then 6.0e-5, 3.6e-9):
+/// four products where a linear seed needed seven. Within 2e-8 of 1/E.
 fn recip_q30(e: i32) -> i32 {
-    const SEED_A: i32 = q30(24.0 / 17.0);
-    const SEED_B: i32 = q30(8.0 / 17.0);
-    let mut y = SEED_A - mul30(SEED_B, e);
-    for _ in 0..3 {
+    // E's top six fractional bits pick the seed; the mask keeps the index in the table.
+    let seed = RECIP_SEEDS.get(((e >> 24) & 63) as usize).copied();
+    let mut y = seed.unwrap_or(ONE);
+    for _ in 0..2 {
         y += mul30(y, ONE - mul30(e, y));
     }
     y
@@ -340,6 +355,8 @@ pub fn reciprocal<T: FracBits>(x: i32) -> i32 {
 /// Within half a unit in the last place plus a relative 4e-8 (the reciprocal's 2e-8 of a
 /// value in (1/2, 1]), against 200 to 300 instructions of a `/` on the M0 (a 64-bit
 /// division): about half as many.
+// Not inlined: inlined copies grew the M0 image by 2.8 KB, for 1.4 % of its Cartesian tick.
+#[inline(never)]
 pub fn quotient<T: FracBits>(n: i32, d: i32) -> i32 {
     let a = d.unsigned_abs();
     if a == 0 {
@@ -809,6 +826,16 @@ mod tests {
     fn i8f24_sin_cos_is_within_six_hundredths_of_a_micro_of_f64() {
         let worst = sin_cos_worst::<FixedI8F24>(3701, i32::MAX - 3701);
         assert!(worst < 0.5 * U24 + 6e-8, "{worst:e}");
+    }
+
+    #[test]
+    fn recip_q30_is_within_2e_8_of_the_reciprocal() {
+        let mut worst = 0.0f64;
+        for e in (ONE..i32::MAX).step_by(97).chain([ONE, i32::MAX]) {
+            let exact = (1u64 << 60) as f64 / f64::from(e);
+            worst = worst.max((f64::from(recip_q30(e)) - exact).abs() / f64::from(ONE));
+        }
+        assert!(worst < 2e-8, "{worst:e}");
     }
 
     #[test]

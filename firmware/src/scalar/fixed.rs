@@ -957,6 +957,39 @@ mod tests {
     }
 
     #[test]
+    fn as_f32_is_the_nearest_f32_ties_to_even() {
+        let mut seed = 3u64;
+        let specials = [
+            0,
+            1,
+            -1,
+            i32::MAX,
+            i32::MIN,
+            0x0100_0001,
+            0x0100_0003,
+            -0x01ff_ffff,
+        ];
+        for i in 0..400_000u32 {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1);
+            // Full-width bits (ties and carries into the next power of two), then short ones.
+            let bits = match i % 3 {
+                0 => (seed >> 32) as i32,
+                1 => (seed >> 32) as i32 >> (seed as u32 % 31),
+                _ => specials[i as usize % specials.len()],
+            };
+            for (got, frac) in [
+                (as_f32::<FixedI16F16>(bits), 16),
+                (as_f32::<simba::scalar::FixedI11F21>(bits), 21),
+                (as_f32::<FixedI8F24>(bits), 24),
+            ] {
+                // bits / 2^frac is exact in f64; `as f32` rounds it once, ties to even.
+                let want = (f64::from(bits) / (1u64 << frac) as f64) as f32;
+                assert_eq!(got.to_bits(), want.to_bits(), "{bits} at {frac} bits");
+            }
+        }
+    }
+
+    #[test]
     fn wire_conversions_agree_with_the_f64_path() {
         let mut seed = 9u64;
         for i in 0..400_000u32 {

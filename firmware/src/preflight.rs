@@ -238,6 +238,9 @@ pub fn joints_of<T: Real>(
 }
 
 /// Runs every check over `motion`, starting from the arm at `current`.
+// Once per motion: inlined into `Firmware::poll`, its copies of the kinematics took 12.7 KB
+// of the M0 image, and the tick paid for the larger function too.
+#[inline(never)]
 pub fn run<T: Real>(
     robot: &Robot<T>,
     motion: &Motion<T>,

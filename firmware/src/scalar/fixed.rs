@@ -424,6 +424,8 @@ pub fn atan2_first_quadrant<T: FracBits>(y: i32, x: i32) -> i32 {
 /// rounded once, so that the rounding of pi adds nothing.
 ///
 /// Within half a unit in the last place plus 1e-7 of the exact angle.
+// Not inlined: a few calls a tick; inlined, its copies and `sqrt`'s took 2.4 KB on the M0.
+#[inline(never)]
 pub fn atan2<T: FracBits>(y: i32, x: i32) -> i32 {
     const PI_Q29: i32 = (core::f64::consts::PI * (1u32 << 29) as f64 + 0.5) as i32;
     let base = atan2_q30(y.unsigned_abs(), x.unsigned_abs());
@@ -487,6 +489,8 @@ fn sqrt_frac(u: u32, frac: u32) -> u32 {
 /// Exact to half a unit in the last place plus a relative 4e-8 (for I16F16 that is within
 /// one unit over the whole range, tested against `f64`). When `FRAC` is odd and x >= 2^30
 /// units, the lowest bit of x is dropped first.
+// Not inlined: a few calls a tick; inlined, its copies and `atan2`'s took 2.4 KB on the M0.
+#[inline(never)]
 pub fn sqrt<T: FracBits>(x: i32) -> i32 {
     if x <= 0 {
         return 0;
@@ -558,6 +562,9 @@ fn sine_cosine_q30<T: FracBits>(x: i32) -> (u32, u32) {
 /// The bits of the fixed-point number nearest to `x` (ties to even, as `fixed`'s `from_num`
 /// does), saturated at the largest magnitude; NaN gives 0. Decodes the `f32` bits: no soft
 /// float operation, no `f64`.
+// Not inlined: the wire's values convert at a dozen places, mostly once per request; inlined,
+// the copies took 6.2 KB of the M0 image.
+#[inline(never)]
 pub fn of_f32<T: FracBits>(x: f32) -> i32 {
     let bits = x.to_bits();
     let negative = bits >> 31 == 1;

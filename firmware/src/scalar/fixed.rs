@@ -73,12 +73,24 @@ pub(super) fn mulhi(a: i32, b: i32) -> i32 {
     ah * bh + ((ah * bl) >> 16) + ((al * bh) >> 16)
 }
 
-/// The exact 64-bit product of two 32-bit integers from four 16x16 products: the M0 has no
-/// 32x32->64 multiply, and `i64` arithmetic calls `__aeabi_lmul`, a 64x64 product. No partial
-/// product overflows: `ah bh` is within 2^30 in magnitude, `ah bl` and `al bh` within 2^31
-/// (a signed high half times an unsigned low one), and `al bl` fits in `u32`.
+/// The exact 64-bit product of two 32-bit integers: [`product_of_halves`] on 32-bit ARM
+/// (the M0 has no 32x32->64 multiply, and `i64` arithmetic calls `__aeabi_lmul`, a 64x64
+/// product; an M4F's `smull` would do, but the fixed-point build is the M0's), one native
+/// multiply elsewhere (the host). Both are exact: the same bits either way.
 #[inline(always)]
 pub(crate) fn widening_mul(a: i32, b: i32) -> i64 {
+    if cfg!(target_arch = "arm") {
+        product_of_halves(a, b)
+    } else {
+        i64::from(a) * i64::from(b)
+    }
+}
+
+/// `a b` from four 16x16 products. No partial product overflows: `ah bh` is within 2^30 in
+/// magnitude, `ah bl` and `al bh` within 2^31 (a signed high half times an unsigned low
+/// one), and `al bl` fits in `u32`.
+#[inline(always)]
+fn product_of_halves(a: i32, b: i32) -> i64 {
     let (ah, al) = (a >> 16, a & 0xffff);
     let (bh, bl) = (b >> 16, b & 0xffff);
     let low = i64::from((al as u32) * (bl as u32));
@@ -723,6 +735,30 @@ mod tests {
         assert_eq!(quotient::<FixedI16F16>(0, 0), 0);
         assert_eq!(quotient::<FixedI16F16>(i32::MAX, 1), i32::MAX);
         assert_eq!(quotient::<FixedI16F16>(1 << 16, i32::MIN), -2);
+    }
+
+    #[test]
+    fn the_product_of_halves_is_the_exact_product() {
+        let mut seed = 13u64;
+        let edges = [0, 1, -1, 0xffff, 0x1_0000, -0x1_0000, i32::MAX, i32::MIN];
+        for a in edges {
+            for b in edges {
+                assert_eq!(
+                    product_of_halves(a, b),
+                    i64::from(a) * i64::from(b),
+                    "{a} {b}"
+                );
+            }
+        }
+        for _ in 0..500_000 {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1);
+            let (a, b) = ((seed >> 32) as i32, seed as i32);
+            assert_eq!(
+                product_of_halves(a, b),
+                i64::from(a) * i64::from(b),
+                "{a} {b}"
+            );
+        }
     }
 
     #[test]

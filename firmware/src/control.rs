@@ -205,7 +205,9 @@ pub fn singularity_scale<T: Real>(config: &ControlConfig<T>, sigma: T) -> T {
     {
         return T::one();
     }
-    let x = ((sigma - config.stop_sigma) / span).clamp(T::zero(), T::one());
+    let x = (sigma - config.stop_sigma)
+        .quotient(span)
+        .clamp(T::zero(), T::one());
     let smooth = x * x * (from_f64::<T>(3.0) - from_f64::<T>(2.0) * x);
     config.min_scale + (T::one() - config.min_scale) * smooth
 }

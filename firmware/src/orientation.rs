@@ -121,7 +121,7 @@ pub fn euler_rates<T: Real>(
         });
     }
     // Closed-form inverse of W (det W = c_phi).
-    let psi_rate = (ct * omega[0] + st * omega[1]) / cp;
+    let psi_rate = (ct * omega[0] + st * omega[1]).quotient(cp);
     let phi_rate = st * omega[0] - ct * omega[1];
     let theta_rate = omega[2] - sp * psi_rate;
     Ok(Vector3::new(theta_rate, phi_rate, psi_rate))
@@ -143,7 +143,7 @@ pub fn rotation_error<T: Real>(r_ref: &Matrix3<T>, r: &Matrix3<T>) -> Vector3<T>
     let angle = atan2(s2, c2);
     let tiny: T = from_f64(1e-6);
     if s2 > tiny {
-        return vee * (angle / s2);
+        return vee * angle.quotient(s2);
     }
     if c2 > T::zero() {
         // Identity (or nearly): first order.

@@ -528,7 +528,7 @@ pub fn hypot<T: Real>(a: T, b: T) -> T {
 pub fn wrap_angle<T: Real>(a: T) -> T {
     let pi = T::pi();
     let two_pi = T::two_pi();
-    let turns = ((a + pi) / two_pi).floor();
+    let turns = (a + pi).quotient(two_pi).floor();
     let w = a - turns * two_pi;
     // Rounding can leave w at exactly -pi (or a hair below): the range is half-open.
     if w <= -pi {

@@ -252,7 +252,7 @@ fn damping_for<T: Real>(damping: &Damping<T>, sigma: T) -> T {
             if sigma >= threshold || !(threshold > T::zero()) {
                 T::zero()
             } else {
-                let r = sigma / threshold;
+                let r = sigma.quotient(threshold);
                 max * sqrt(T::one() - r * r)
             }
         }

@@ -322,6 +322,18 @@ fn recip_q30(e: i32) -> i32 {
     y
 }
 
+/// A nonzero magnitude `a` as `(e, s)` with `a = e 2^-s` and `e` in [2^30, 2^31): E = e in
+/// Q30 in [1, 2) for [`recip_q30`]. `a = 2^31` is the one case with `s = -1`.
+#[inline(always)]
+fn normalised(a: u32) -> (i32, i32) {
+    if a >= 1 << 31 {
+        ((a >> 1) as i32, -1)
+    } else {
+        let s = leading_zeros(a) as i32 - 1;
+        ((a << s) as i32, s)
+    }
+}
+
 /// 1/x of the bits of a fixed-point number, in the same format, saturated at the largest
 /// magnitude (also for x = 0, where `/` would panic): |x| normalised to E in [1, 2) for
 /// `recip_q30`, then scaled back.
@@ -334,13 +346,7 @@ pub fn reciprocal<T: FracBits>(x: i32) -> i32 {
     if a == 0 {
         return i32::MAX;
     }
-    // |x| = e 2^-s with e in [2^30, 2^31); |x| = 2^31 is the one case with s = -1.
-    let (e, s) = if a >= 1 << 31 {
-        ((a >> 1) as i32, -1)
-    } else {
-        let s = leading_zeros(a) as i32 - 1;
-        ((a << s) as i32, s)
-    };
+    let (e, s) = normalised(a);
     let y = recip_q30(e) as u32;
     // 2^(2 FRAC) / |x| = y 2^(2 FRAC + s - 60).
     let shift = 60 - 2 * T::FRAC as i32 - s;
@@ -378,13 +384,7 @@ pub fn quotient<T: FracBits>(n: i32, d: i32) -> i32 {
             _ => i32::MIN,
         };
     }
-    // |d| = e 2^-s with e in [2^30, 2^31); |d| = 2^31 is the one case with s = -1.
-    let (e, s) = if a >= 1 << 31 {
-        ((a >> 1) as i32, -1)
-    } else {
-        let s = leading_zeros(a) as i32 - 1;
-        ((a << s) as i32, s)
-    };
+    let (e, s) = normalised(a);
     // n 2^FRAC / |d| = n y 2^(FRAC + s - 60), y = 2^60 / e in Q30; the shift is at least
     // 60 - 28 - 30 = 2 for every supported format.
     // Rounded as (x + 2^(k-1)) >> k, written (x >> (k-1) + 1) >> 1: the same bits with one

@@ -3,7 +3,7 @@
 //! loaded, started and watched until the firmware says it was executed.
 
 use anyhow::Result;
-use lynx_firmware::link::{NackReason, Reply, Request};
+use lynx_firmware::link::{NackReason, Reply, Request, State};
 use lynx_firmware::motion::MotionSpec;
 use lynx_firmware::robot::{Joints, Robot};
 use lynx_firmware::trajectory::{Motion, Trajectory};
@@ -84,6 +84,11 @@ impl Run<'_> {
             }
             if let Some(result) = execution(index, id, &replies) {
                 return Ok(result);
+            }
+            // The firmware says Executed once; lost on a noisy link, a fresh Status that
+            // reports the motion done says the same.
+            if self.fresh_status && self.status.is_some_and(|s| s.state == State::Done) {
+                return Ok(MotionResult::Executed);
             }
         }
         Ok(MotionResult::Failed(format!(

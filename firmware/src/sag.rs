@@ -3,8 +3,11 @@
 //!
 //! A loaded hobby servo rests short of its pulse by half its dead band plus the load over
 //! its holding stiffness ([`crate::servo::Holding`]). The load is the [`Gravity`] model's
-//! torque at the configuration. The firmware sends `q - sag(q)`: the servo then sags onto
-//! `q`. The same torques let preflight refuse a load a servo cannot hold at all.
+//! torque at the configuration. In motion the band's side is the side of the torque the
+//! motor gives: against the load, and against its own damping for the speed it is asked
+//! (the loop's lag over its compliance, N m per rad/s), so a servo moving with its load
+//! runs behind its pulse, not ahead. The firmware sends `q - sag(q, qdot)`: the servo then
+//! sags onto `q`. The same torques let preflight refuse a load a servo cannot hold at all.
 
 use crate::gravity::Gravity;
 use crate::robot::{JOINTS, Joints, Robot};
@@ -15,6 +18,26 @@ use crate::servo::Servos;
 /// share of the sag grows linearly from none at no load to all of it here, so the command
 /// does not jump a whole band where a joint's load changes sign.
 pub const BAND_TORQUE: f32 = 0.02;
+/// Largest motor damping (N m s/rad) a servo's lag and compliance give the model.
+pub const DAMPING_MAX: f32 = 50.0;
+/// Speeds (rad/s) are clamped to this for the band's side: no hobby servo turns faster
+/// (the HS-225MG's 9.5 rad/s is the arm's fastest), and [`DAMPING_MAX`] times it, less
+/// the heaviest accepted model's torques, stays inside I11F21's 1024 (asserted in debug by
+/// `the_heaviest_accepted_model_stays_inside_fixed_points_range`).
+const SPEED_SPAN: f32 = 10.0;
+
+/// The motor's damping (N m s/rad) of a servo whose loop lags `lag_s` at `compliance`
+/// rad/N m: its stiffness times its lag, capped at [`DAMPING_MAX`] (a servo of no
+/// compliance is as stiff as the cap).
+fn motor_damping(lag_s: f32, compliance: f32) -> f32 {
+    if lag_s <= 0.0 {
+        0.0
+    } else if lag_s >= DAMPING_MAX * compliance {
+        DAMPING_MAX
+    } else {
+        lag_s / compliance
+    }
+}
 
 /// A joint whose load exceeds what its servo holds.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -35,6 +58,9 @@ pub struct Sag<T: Real> {
     compliance: Joints<T>,
     /// Half the dead band (rad; 0 when not known).
     half_band: Joints<T>,
+    /// The motor's torque per rad/s of speed asked (N m s/rad): lag over compliance, at most
+    /// [`DAMPING_MAX`]; 0 when not known, the band's side then the load's alone.
+    damping: Joints<T>,
     /// Stall torque (N m); `None` when not known, and not checked.
     stall: [Option<T>; JOINTS],
     /// 1 / [`BAND_TORQUE`], converted once: a product per joint and tick, not a quotient
@@ -42,6 +68,8 @@ pub struct Sag<T: Real> {
     per_band_torque: T,
     /// [`BAND_TORQUE`] in the scalar.
     band_torque: T,
+    /// [`SPEED_SPAN`] in the scalar.
+    speed_span: T,
 }
 
 impl<T: Real> Sag<T> {
@@ -50,17 +78,20 @@ impl<T: Real> Sag<T> {
     pub fn new(gravity: Gravity<T>, servos: &Servos) -> Self {
         let mut compliance = Joints::zeros();
         let mut half_band = Joints::zeros();
+        let mut damping = Joints::zeros();
         let mut stall = [None; JOINTS];
         let joints = servos.joints().iter();
         let slots = compliance
             .iter_mut()
             .zip(half_band.iter_mut())
+            .zip(damping.iter_mut())
             .zip(stall.iter_mut());
-        for (servo, ((c, b), s)) in joints.zip(slots) {
+        for (servo, (((c, b), d), s)) in joints.zip(slots) {
             let cal = servo.calibration();
             if let Some(h) = &cal.holding {
                 *c = from_f32(h.compliance);
                 *b = from_f32(0.5 * servo.span_of(h.deadband_us));
+                *d = from_f32(motor_damping(h.lag_s, h.compliance));
                 *s = Some(from_f32(h.stall_torque));
             }
         }
@@ -68,34 +99,40 @@ impl<T: Real> Sag<T> {
             gravity,
             compliance,
             half_band,
+            damping,
             stall,
             per_band_torque: from_f32(1.0 / BAND_TORQUE),
             band_torque: from_f32(BAND_TORQUE),
+            speed_span: from_f32(SPEED_SPAN),
         }
     }
 
-    /// How far each servo will rest from its command at `q` (rad), in the direction its load
-    /// turns it.
-    pub fn sag(&self, robot: &Robot<T>, q: &Joints<T>) -> Joints<T> {
+    /// How far each servo will rest from its command at `q` while asked to move at `qdot`
+    /// (rad), in the direction its load turns it: the load over the stiffness, and half the
+    /// band on the side of the net torque, the load's less the motor's damping of `qdot`.
+    pub fn sag(&self, robot: &Robot<T>, q: &Joints<T>, qdot: &Joints<T>) -> Joints<T> {
         let tau = self.gravity.torques(robot, q);
         let mut sag = Joints::zeros();
-        for (((s, &t), &c), &b) in sag
-            .iter_mut()
-            .zip(tau.iter())
-            .zip(self.compliance.iter())
+        let joints = tau.iter().zip(qdot.iter());
+        let figures = self
+            .compliance
+            .iter()
             .zip(self.half_band.iter())
-        {
-            // Clamped before the product: 50 times a heavy payload's 20 N m would overflow
-            // I11F21's 1024.
-            let side = t.clamp(-self.band_torque, self.band_torque) * self.per_band_torque;
+            .zip(self.damping.iter());
+        for (s, ((&t, &v), ((&c, &b), &d))) in sag.iter_mut().zip(joints.zip(figures)) {
+            // Clamped before the products: 50 times a heavy payload's 20 N m, or times a
+            // speed past any servo's, would overflow I11F21's 1024.
+            let moving = d * v.clamp(-self.speed_span, self.speed_span);
+            let net = t - moving;
+            let side = net.clamp(-self.band_torque, self.band_torque) * self.per_band_torque;
             *s = t * c + side * b;
         }
         sag
     }
 
-    /// The command that makes the servos rest at `q`: `q` less the sag there.
-    pub fn command(&self, robot: &Robot<T>, q: &Joints<T>) -> Joints<T> {
-        q - self.sag(robot, q)
+    /// The command that makes the servos rest at `q` moving at `qdot`: `q` less the sag.
+    pub fn command(&self, robot: &Robot<T>, q: &Joints<T>, qdot: &Joints<T>) -> Joints<T> {
+        q - self.sag(robot, q, qdot)
     }
 
     /// The first joint whose load at `q` exceeds its servo's stall torque.

@@ -135,15 +135,25 @@ fn the_lynx_arm_stretched_level_loads_the_shoulder_with_its_moment() {
 }
 
 fn holding(compliance: f32, deadband_us: f32, stall_torque: f32) -> Calibration {
+    lagging(compliance, deadband_us, stall_torque, 0.0)
+}
+
+fn lagging(compliance: f32, deadband_us: f32, stall_torque: f32, lag_s: f32) -> Calibration {
     let mut cal = Calibration::LEGEND;
     for j in cal.joints.iter_mut() {
         j.holding = Some(Holding {
             compliance,
             deadband_us,
             stall_torque,
+            lag_s,
         });
     }
     cal
+}
+
+/// No joint asked to move.
+fn at_rest() -> Joints<f64> {
+    Joints::zeros()
 }
 
 fn sag_of(cal: &Calibration, model: &GravityModel) -> Sag<f64> {
@@ -157,7 +167,7 @@ fn a_loaded_servo_is_sent_its_target_less_half_its_band_and_its_load_over_its_st
     let robot = Robot::<f64>::lynx();
     let q = Joints::<f64>::zeros();
     let tau = torques::<f64>(&GravityModel::LYNX, &q);
-    let sent = sag.command(&robot, &q);
+    let sent = sag.command(&robot, &q, &at_rest());
     for i in 1..3 {
         let band = 0.5 * f64::from(cal.joints[i].deg_per_us).to_radians();
         let expected = -(tau[i] * 2e-4 + band);
@@ -177,7 +187,7 @@ fn a_loaded_servo_is_sent_its_target_less_half_its_band_and_its_load_over_its_st
 fn a_servo_without_holding_figures_is_not_compensated() {
     let sag = sag_of(&Calibration::LEGEND, &GravityModel::LYNX);
     let q = Joints::from_fn(|i, _| 0.1 * i as f64);
-    assert_eq!(sag.command(&Robot::lynx(), &q), q);
+    assert_eq!(sag.command(&Robot::lynx(), &q, &q), q);
 }
 
 #[test]
@@ -193,12 +203,53 @@ fn the_band_share_grows_with_the_load_up_to_the_band_torque() {
         let q = random_q(&mut seed);
         let tau = torques::<f64>(&GravityModel::LYNX, &q)[3];
         let share = (tau / f64::from(BAND_TORQUE)).clamp(-1.0, 1.0);
-        let s = sag.sag(&robot, &q)[3];
+        let s = sag.sag(&robot, &q, &at_rest())[3];
         assert!(
             (s - share * band).abs() < 1e-9,
             "tau {tau}: sag {s}, band {band}"
         );
     }
+}
+
+#[test]
+fn a_moving_servo_rests_on_the_side_of_its_net_torque_the_load_less_its_damping() {
+    // Lag 2 ms at 2e-4 rad/N m: the motor gives 10 N m per rad/s it is asked. A joint asked
+    // to move with its load faster than the load over that damping runs behind its pulse,
+    // the band on the motion's side; slower, or against the load, on the load's side.
+    let cal = lagging(2e-4, 8.0, 2.4, 0.002);
+    let sag = sag_of(&cal, &GravityModel::LYNX);
+    let robot = Robot::<f64>::lynx();
+    let damping = 0.002 / 2e-4;
+    let mut seed = 5u64;
+    for _ in 0..500 {
+        let q = random_q(&mut seed);
+        let qdot = Joints::from_fn(|_, _| 2.0 * lcg(&mut seed) - 1.0);
+        let tau = torques::<f64>(&GravityModel::LYNX, &q);
+        let s = sag.sag(&robot, &q, &qdot);
+        for i in 0..5 {
+            let band = 0.5 * 8.0 * f64::from(cal.joints[i].deg_per_us).to_radians();
+            let net = tau[i] - damping * qdot[i];
+            let share = (net / f64::from(BAND_TORQUE)).clamp(-1.0, 1.0);
+            let expected = tau[i] * 2e-4 + share * band;
+            // 1e-6 rad: the damping is the lag over the compliance in f32.
+            assert!(
+                (s[i] - expected).abs() < 1e-6,
+                "joint {}: tau {}, qdot {}: sag {} vs {expected}",
+                i + 1,
+                tau[i],
+                qdot[i],
+                s[i]
+            );
+        }
+    }
+    // Without a lag the motion does not count: the load's side alone, as at rest.
+    let still = sag_of(&holding(2e-4, 8.0, 2.4), &GravityModel::LYNX);
+    let q = random_q(&mut seed);
+    let fast = Joints::from_fn(|_, _| 3.0);
+    assert_eq!(
+        still.sag(&robot, &q, &fast),
+        still.sag(&robot, &q, &at_rest())
+    );
 }
 
 #[test]
@@ -210,6 +261,7 @@ fn a_payload_beyond_a_servos_stall_torque_is_named_with_its_joint_and_torque() {
             compliance: 2e-4,
             deadband_us: 1.0,
             stall_torque: stall,
+            lag_s: 0.002,
         });
     }
     let robot = Robot::<f64>::lynx();
@@ -258,6 +310,12 @@ fn bad_holding_figures_are_refused_naming_the_servo_the_field_and_the_limits() {
     );
     let e = Servos::new(&holding(2e-4, -1.0, 2.4)).unwrap_err();
     assert!(e.to_string().contains("`holding.deadband_us` = -1"), "{e}");
+    let e = Servos::new(&lagging(2e-4, 1.0, 2.4, 0.2)).unwrap_err();
+    assert!(
+        e.to_string()
+            .contains("`holding.lag_s` = 0.2 is outside 0..=0.1"),
+        "{e}"
+    );
     let e = Servos::new(&holding(2e-4, 1.0, 0.0)).unwrap_err();
     assert!(
         e.to_string()
@@ -284,14 +342,20 @@ fn the_heaviest_accepted_model_stays_inside_fixed_points_range() {
         hand: far,
         payload: 5.0,
     };
-    let cal = holding(0.1, 50.0, 50.0);
-    let sag = Sag::<Fixed>::new(Gravity::new(&model).unwrap(), &Servos::new(&cal).unwrap());
-    let robot = Robot::<Fixed>::lynx();
-    let mut seed = 11u64;
-    for _ in 0..500 {
-        let q = random_q(&mut seed);
-        let qf = Joints::from_fn(|i, _| from_f64::<Fixed>(q[i]));
-        let _ = sag.command(&robot, &qf);
-        let _ = sag.overload(&robot, &qf);
+    // The softest servo, and the stiffest, whose damping is the cap, both at the longest lag.
+    for cal in [lagging(0.1, 50.0, 50.0, 0.1), lagging(0.0, 50.0, 50.0, 0.1)] {
+        let sag = Sag::<Fixed>::new(Gravity::new(&model).unwrap(), &Servos::new(&cal).unwrap());
+        let robot = Robot::<Fixed>::lynx();
+        let mut seed = 11u64;
+        for _ in 0..500 {
+            let q = random_q(&mut seed);
+            let qf = Joints::from_fn(|i, _| from_f64::<Fixed>(q[i]));
+            // Every joint at 20 rad/s, twice the fastest servo's speed, either way.
+            let qdot =
+                Joints::from_fn(|i, _| from_f64::<Fixed>(if i % 2 == 0 { 20.0 } else { -20.0 }));
+            let _ = sag.command(&robot, &qf, &qdot);
+            let _ = sag.command(&robot, &qf, &(-qdot));
+            let _ = sag.overload(&robot, &qf);
+        }
     }
 }

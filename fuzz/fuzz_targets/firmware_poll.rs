@@ -204,6 +204,7 @@ fn calibration(u: &mut Unstructured) -> Result<Calibration> {
                 compliance: num(u, -0.01, 0.2)?,
                 deadband_us: num(u, -1.0, 60.0)?,
                 stall_torque: num(u, 0.0, 3.0)?,
+                lag_s: num(u, -0.01, 0.12)?,
             });
         }
         if u.arbitrary()? {

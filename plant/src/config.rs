@@ -274,7 +274,7 @@ impl Default for PlantConfig {
             table: Some(Table::default()),
             obstacles: Vec::new(),
             parts: Vec::new(),
-            servos: ServoModels::Default.models(),
+            servos: ServoModels::default().models(),
             calibration: PhysicalCalibration::default(),
             start: [0.0; JOINTS],
             gripper_start: 0.0,

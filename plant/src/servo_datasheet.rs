@@ -104,12 +104,15 @@ pub const HOLDING_STIFFNESS: Figure = Figure {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum ServoModels {
-    /// [`ServoModel::default`]: the URDF's speed limits (the toolbox's 2 and 5 rad/s) and a
-    /// 1 us dead band. The shipped scenarios' figures come from it.
+    /// [`ARM_SERVOS`]: the datasheets' no-load speeds, stall torques and 8 us dead band. The
+    /// shipped scenarios' figures come from it: where a datasheet and a flattering figure
+    /// disagree, the datasheet wins.
     #[default]
-    Default,
-    /// [`ARM_SERVOS`]: the datasheets' no-load speeds, stall torques and 8 us dead band.
     Datasheet,
+    /// [`ServoModel::default`]: speeds capped at the URDF's limits (the toolbox's 2 and
+    /// 5 rad/s) and a 1 us dead band, servos better than the datasheets': the model of the
+    /// project's first figures, kept to compare with.
+    Urdf,
 }
 
 impl ServoModels {

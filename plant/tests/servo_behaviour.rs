@@ -1,9 +1,11 @@
 //! The servos behave like hobby servos on an AL5D: hold, follow, respect limits, go limp.
+//! On the URDF-capped model (`ServoModels::Urdf`), whose figures these bounds are stated
+//! from; the datasheet model, the default, is checked in `servo_datasheet.rs`.
 
 mod common;
 
 use common::{gravity_torques, pulses_for, run};
-use lynx_plant::{DT, Plant, PlantConfig};
+use lynx_plant::{DT, Plant, PlantConfig, ServoModels};
 use std::f64::consts::PI;
 
 /// Sag allowed when holding against gravity: half the 1 us deadband (0.92 mrad on the
@@ -15,12 +17,20 @@ const SINE_ERROR: f64 = 5e-3;
 /// that drives the joint (gravity, a neighbour accelerating) adds torque / motor_damping.
 const SPEED_TOLERANCE: f64 = 1.02;
 
+/// The plant's default configuration with the URDF-capped servos.
+fn urdf_servos() -> PlantConfig {
+    PlantConfig {
+        servos: ServoModels::Urdf.models(),
+        ..PlantConfig::default()
+    }
+}
+
 #[test]
 fn holds_a_pose_against_gravity_within_stated_sag() {
     let start = [0.3, 0.6, -0.2, 0.4, 0.5];
     let config = PlantConfig {
         start,
-        ..PlantConfig::default()
+        ..urdf_servos()
     };
     let mut plant = Plant::new(&config).expect("plant");
     run(&mut plant, &pulses_for(&config, &start, 0.0), 2000);
@@ -42,7 +52,7 @@ fn servo_torques_balance_gravity_when_holding() {
     let start = [0.0, 0.5, 0.3, -0.4, 0.0];
     let config = PlantConfig {
         start,
-        ..PlantConfig::default()
+        ..urdf_servos()
     };
     let mut plant = Plant::new(&config).expect("plant");
     run(&mut plant, &pulses_for(&config, &start, 0.0), 1000);
@@ -69,7 +79,7 @@ fn servo_torques_balance_gravity_when_holding() {
 fn follows_slow_sine_on_every_joint_within_stated_error() {
     // q3 = -q2 keeps the forearm level, so every joint swings 1 rad at 0.25 Hz without
     // touching the table or the arm itself.
-    let config = PlantConfig::default();
+    let config = urdf_servos();
     let mut plant = Plant::new(&config).expect("plant");
     let w = 2.0 * PI * 0.25;
     let mut worst = [0.0f64; 5];
@@ -120,7 +130,7 @@ fn never_passes_joint_or_speed_limits_when_commanded_beyond() {
     for (joint, target, companion) in cases {
         let config = PlantConfig {
             start: base,
-            ..PlantConfig::default()
+            ..urdf_servos()
         };
         let mut plant = Plant::new(&config).expect("plant");
         let limits = *plant.limits();
@@ -178,7 +188,7 @@ fn never_passes_joint_or_speed_limits_when_commanded_beyond() {
 
 #[test]
 fn limp_servo_lets_its_joint_fall_under_gravity() {
-    let config = PlantConfig::default();
+    let config = urdf_servos();
     let mut plant = Plant::new(&config).expect("plant");
     let mut pulses = pulses_for(&config, &[0.0; 5], 0.0);
     pulses[2] = 0.0;
@@ -194,7 +204,7 @@ fn limp_servo_lets_its_joint_fall_under_gravity() {
 
 #[test]
 fn gripper_opens_to_commanded_width_at_its_speed_limit() {
-    let config = PlantConfig::default();
+    let config = urdf_servos();
     let mut plant = Plant::new(&config).expect("plant");
     let limits = *plant.limits();
     let pulses = pulses_for(&config, &[0.0; 5], 0.02);
@@ -219,7 +229,7 @@ fn gripper_opens_to_commanded_width_at_its_speed_limit() {
 
 #[test]
 fn physical_calibration_mismatch_moves_the_arm_elsewhere() {
-    let mut config = PlantConfig::default();
+    let mut config = urdf_servos();
     let believed = config.calibration;
     config.calibration.zero_us[1] += 20.0;
     let mut plant = Plant::new(&config).expect("plant");
@@ -234,7 +244,7 @@ fn physical_calibration_mismatch_moves_the_arm_elsewhere() {
 
 #[test]
 fn invalid_pulse_is_refused_with_its_channel() {
-    let mut plant = Plant::new(&PlantConfig::default()).expect("plant");
+    let mut plant = Plant::new(&urdf_servos()).expect("plant");
     let err = plant
         .set_pulses(&[1500.0, 1500.0, f64::NAN, 1500.0, 1500.0, 1500.0])
         .expect_err("NaN refused");

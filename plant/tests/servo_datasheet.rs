@@ -80,7 +80,7 @@ fn lift(models: ServoModels, joint: usize, ratio: f64, steps: usize, give: f64) 
 
 #[test]
 fn a_joint_loaded_past_its_stall_torque_is_pushed_back_against_its_command() {
-    for models in [ServoModels::Default, ServoModels::Datasheet] {
+    for models in [ServoModels::Urdf, ServoModels::Datasheet] {
         for (joint, _, _) in LOADS {
             let cap = ARM_SERVOS[joint].stall_torque.value;
             let (moved, torque) = lift(models, joint, 1.2, 300, 0.05);
@@ -101,7 +101,7 @@ fn a_joint_loaded_past_its_stall_torque_is_pushed_back_against_its_command() {
 
 #[test]
 fn a_joint_loaded_under_its_stall_torque_lifts_its_load_to_the_target() {
-    for models in [ServoModels::Default, ServoModels::Datasheet] {
+    for models in [ServoModels::Urdf, ServoModels::Datasheet] {
         for (joint, _, _) in LOADS {
             let (moved, _) = lift(models, joint, 0.8, 600, f64::INFINITY);
             // Short of the target by the dead band's half (4 us, 7.6 mrad at most) and the
@@ -226,7 +226,7 @@ fn response_to_pulse_step(models: ServoModels, deg_per_us: f64, offset_us: f64) 
 #[test]
 fn a_pulse_step_within_half_the_dead_band_does_not_move_the_joint_and_one_beyond_does() {
     // (model, dead band in us): the datasheet's 8 us, the default's 1 us.
-    for (models, band) in [(ServoModels::Datasheet, 8.0), (ServoModels::Default, 1.0)] {
+    for (models, band) in [(ServoModels::Datasheet, 8.0), (ServoModels::Urdf, 1.0)] {
         assert_eq!(models.models()[0].deadband_us, band);
         // The same dead band in us, whatever the calibration's slope: rad = us * slope.
         for deg_per_us in [0.102f64, 0.204] {
@@ -263,7 +263,7 @@ fn elbow_sag(models: ServoModels, ratio: f64) -> (f64, f64) {
 
 #[test]
 fn holding_deflection_is_half_the_dead_band_plus_torque_over_the_estimated_stiffness() {
-    for models in [ServoModels::Default, ServoModels::Datasheet] {
+    for models in [ServoModels::Urdf, ServoModels::Datasheet] {
         let band = models.models()[2].deadband_us;
         let half_band = 0.5 * band * PlantConfig::default().calibration.deg_per_us[2].to_radians();
         let (light, t_light) = elbow_sag(models, 0.3);

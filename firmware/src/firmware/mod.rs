@@ -415,7 +415,7 @@ impl<T: Real> Firmware<T> {
         };
         self.servo_q = target;
         // One call site: the sag model is not inlined twice into `poll`.
-        let sent = self.sag_compensated(&target);
+        let sent = self.sag_compensated(&target, &cmd.qdot);
         let back = self.stopwatch.enter(Phase::WireOut);
         let mv = self.servos.arm_move(&sent, limits, gripper);
         self.stopwatch.enter(back);
@@ -516,9 +516,12 @@ impl<T: Real> Firmware<T> {
         }
     }
 
-    /// The joints to send for the servos to rest at `q`: `q` itself without a gravity model.
-    fn sag_compensated(&self, q: &Joints<T>) -> Joints<T> {
-        self.sag.as_ref().map_or(*q, |s| s.command(&self.robot, q))
+    /// The joints to send for the servos to rest at `q` moving at `qdot`: `q` itself without
+    /// a gravity model.
+    fn sag_compensated(&self, q: &Joints<T>, qdot: &Joints<T>) -> Joints<T> {
+        self.sag
+            .as_ref()
+            .map_or(*q, |s| s.command(&self.robot, q, qdot))
     }
 
     /// Rebuilds the sag model after the configuration or the calibration changed.

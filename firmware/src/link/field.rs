@@ -55,6 +55,7 @@ pub enum Field {
     Compliance,
     DeadbandUs,
     StallTorque,
+    LagS,
     // Gravity model (the index is the segment: 0 upper arm, 1 forearm, 2 hand).
     Mass,
     Along,
@@ -109,6 +110,7 @@ impl Field {
             Field::Compliance => "holding.compliance",
             Field::DeadbandUs => "holding.deadband_us",
             Field::StallTorque => "holding.stall_torque",
+            Field::LagS => "holding.lag_s",
             Field::Mass => "gravity.mass",
             Field::Along => "gravity.along",
             Field::Offset => "gravity.offset",
@@ -323,6 +325,7 @@ impl From<CalibrationField> for Field {
             CalibrationField::Compliance => Field::Compliance,
             CalibrationField::DeadbandUs => Field::DeadbandUs,
             CalibrationField::StallTorque => Field::StallTorque,
+            CalibrationField::LagS => Field::LagS,
         }
     }
 }

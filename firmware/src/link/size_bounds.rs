@@ -40,8 +40,8 @@ const KEEP_OUT: usize = TAG + F32 + TAG + MAX_KEEP_OUT_BOXES * 2 * VEC3;
 const GRAVITY: usize = TAG + 3 * 3 * F32 + F32;
 const CONFIGURATION: usize = U32 + U16 + KEEP_OUT + GRAVITY;
 // crate::servo: channel u8, zero f32, ratio f32, direction i8 (one byte), two u16.
-/// `Option<Holding>`: compliance, dead band, stall torque.
-const HOLDING: usize = TAG + 3 * F32;
+/// `Option<Holding>`: compliance, dead band, stall torque, lag.
+const HOLDING: usize = TAG + 4 * F32;
 const JOINT_CHANNEL: usize = U8 + 2 * F32 + 1 + 2 * U16 + HOLDING;
 const GRIPPER_CHANNEL: usize = U8 + 2 * F32 + 2 * U16;
 pub(crate) const CALIBRATION: usize = crate::robot::JOINTS * JOINT_CHANNEL + GRIPPER_CHANNEL;

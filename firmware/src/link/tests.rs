@@ -522,6 +522,7 @@ fn every_sample_fits_its_stated_bound() {
             compliance: 0.0,
             deadband_us: 0.0,
             stall_torque: 0.0,
+            lag_s: 0.0,
         });
     }
     widest.gripper.min_us = u16::MAX;

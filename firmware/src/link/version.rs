@@ -5,7 +5,7 @@ use super::{NackReason, Reply, Request};
 
 /// Version of this protocol. The firmware refuses a [`Request::Hello`] of another version
 /// ([`NackReason::ProtocolMismatch`]); bump it with any change of the wire format.
-pub const PROTOCOL_VERSION: u16 = 3;
+pub const PROTOCOL_VERSION: u16 = 4;
 
 /// Version of the firmware (major, minor, patch), from the package version.
 pub const FIRMWARE_VERSION: [u8; 3] = [

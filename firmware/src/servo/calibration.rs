@@ -40,12 +40,19 @@ pub struct Holding {
     pub deadband_us: f32,
     /// Stall torque (N m), the most the servo holds, `STALL_TORQUE_MIN`..=`STALL_TORQUE_MAX`.
     pub stall_torque: f32,
+    /// Time constant of the servo's position loop (s), 0..=`LAG_MAX_S`: one over its gain.
+    /// Moving at a speed, the servo needs an error of that speed times this, and its motor
+    /// gives `lag_s / compliance` N m per rad/s it falls behind; which side of its dead band
+    /// it runs on is then the motion's as much as the load's. 0: the load's alone.
+    pub lag_s: f32,
 }
 
 /// Largest [`Holding::compliance`] (rad / N m): a servo softer than 10 N m/rad holds nothing.
 pub const COMPLIANCE_MAX: f32 = 0.1;
 /// Largest [`Holding::deadband_us`] (us): hobby servos give 1..8 us.
 pub const DEADBAND_MAX_US: f32 = 50.0;
+/// Largest [`Holding::lag_s`] (s): a loop slower than 0.1 s would not follow the 20 ms frames.
+pub const LAG_MAX_S: f32 = 0.1;
 /// Smallest [`Holding::stall_torque`] (N m).
 pub const STALL_TORQUE_MIN: f32 = 0.01;
 /// Largest [`Holding::stall_torque`] (N m): beyond the largest hobby servos.
@@ -177,6 +184,8 @@ pub enum CalibrationField {
     DeadbandUs,
     /// [`Holding::stall_torque`].
     StallTorque,
+    /// [`Holding::lag_s`].
+    LagS,
 }
 
 impl CalibrationField {
@@ -191,6 +200,7 @@ impl CalibrationField {
             CalibrationField::Compliance => "holding.compliance",
             CalibrationField::DeadbandUs => "holding.deadband_us",
             CalibrationField::StallTorque => "holding.stall_torque",
+            CalibrationField::LagS => "holding.lag_s",
         }
     }
 }
@@ -515,6 +525,7 @@ pub(super) fn check_holding(
             holding.stall_torque,
             (STALL_TORQUE_MIN, STALL_TORQUE_MAX),
         ),
+        (CalibrationField::LagS, holding.lag_s, (0.0, LAG_MAX_S)),
     ] {
         check_range(servo, channel, field, value, range, Measured::Value)?;
     }

@@ -34,7 +34,7 @@ mod tests;
 
 pub use calibration::{
     COMPLIANCE_MAX, Calibration, CalibrationError, CalibrationField, DEADBAND_MAX_US,
-    GripperChannel, Holding, JointChannel, Measured, STALL_TORQUE_MAX, STALL_TORQUE_MIN,
+    GripperChannel, Holding, JointChannel, LAG_MAX_S, Measured, STALL_TORQUE_MAX, STALL_TORQUE_MIN,
 };
 pub use conversion::{ArmMove, ChannelMove, GripperServo, GripperTarget, JointServo, Servos};
 pub use ssc32::{Command, EncodeError, Limp};

@@ -32,18 +32,27 @@ struct JointKeys {
     deadband_us: Option<f32>,
     /// The stall torque (N m).
     stall_torque: Option<f32>,
+    /// The position loop's time constant (s), with the holding figures; left out: 0, the
+    /// dead band's side is then the load's alone.
+    lag_s: Option<f32>,
 }
 
 impl JointKeys {
     /// The holding figures, if the section gives them; one or two of the three is an error
-    /// naming the missing keys.
+    /// naming the missing keys, and so is a lag without them.
     fn holding(&self, joint: usize) -> Result<Option<Holding>> {
         match (self.compliance, self.deadband_us, self.stall_torque) {
             (Some(compliance), Some(deadband_us), Some(stall_torque)) => Ok(Some(Holding {
                 compliance,
                 deadband_us,
                 stall_torque,
+                lag_s: self.lag_s.unwrap_or(0.0),
             })),
+            (None, None, None) if self.lag_s.is_some() => anyhow::bail!(
+                "[joint{}]: `lag_s` goes with the holding figures: `compliance`, `deadband_us`, \
+                 `stall_torque` missing",
+                joint + 1
+            ),
             (None, None, None) => Ok(None),
             (c, d, t) => {
                 let missing: Vec<&str> =

@@ -201,6 +201,10 @@ pub struct FirmwareSettings {
     pub sag_compensation: bool,
     /// The payload the firmware is told it holds (kg), if not the plant's `payload`.
     pub payload: Option<f64>,
+    /// Whether the firmware is told the servos' loop lag, so that it takes the dead band on
+    /// the side of the motion as well as the load's (`false`: the load's alone, the model
+    /// the 1 us servos' figures were tuned with).
+    pub band_follows_motion: bool,
 }
 
 impl Default for FirmwareSettings {
@@ -219,6 +223,7 @@ impl Default for FirmwareSettings {
             feedback: false,
             sag_compensation: true,
             payload: None,
+            band_follows_motion: true,
         }
     }
 }
@@ -270,8 +275,9 @@ pub struct PlantSettings {
     /// Whether to simulate at all: `false` runs the firmware against a perfect kinematic
     /// arm (the commanded joints are the measured ones), e.g. for the seed's Figure 4.
     pub physics: bool,
-    /// Which servo model the plant's servos follow, if not its default (`default`):
-    /// `datasheet` takes the Hitec datasheets' no-load speeds, stall torques and dead band.
+    /// Which servo model the plant's servos follow, if not its default (`datasheet`: the
+    /// Hitec datasheets' no-load speeds, stall torques and dead band): `urdf` caps the speeds
+    /// at the URDF's limits with a 1 us dead band.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub servo_model: Option<lynx_plant::ServoModels>,
     /// Velocity-loop gain of the arm's servos (1/s), if not the plant's default (applies to
@@ -647,9 +653,12 @@ duration = 1.0
     }
 
     #[test]
-    fn servo_model_datasheet_gives_the_plant_the_datasheet_servos_and_keeps_the_gain_key() {
+    fn servo_model_datasheet_is_the_default_and_urdf_the_capped_model_and_the_gain_key_holds() {
         let default = Scenario::parse("x", LINE).unwrap().plant_config();
-        assert_eq!(default.servos, lynx_plant::ServoModels::Default.models());
+        assert_eq!(default.servos, lynx_plant::ServoModels::Datasheet.models());
+        let text = format!("{LINE}\n[plant]\nservo_model = \"urdf\"");
+        let urdf = Scenario::parse("x", &text).unwrap().plant_config();
+        assert_eq!(urdf.servos, lynx_plant::ServoModels::Urdf.models());
         let text = format!("{LINE}\n[plant]\nservo_model = \"datasheet\"\nservo_gain = 300.0");
         let config = Scenario::parse("x", &text).unwrap().plant_config();
         let datasheet = lynx_plant::ServoModels::Datasheet.models();
@@ -667,7 +676,7 @@ duration = 1.0
         let e =
             Scenario::parse("x", &format!("{LINE}\n[plant]\nservo_model = \"hitec\"")).unwrap_err();
         let msg = format!("{e:#}");
-        for part in ["servo_model", "hitec", "`default`", "`datasheet`"] {
+        for part in ["servo_model", "hitec", "`datasheet`", "`urdf`"] {
             assert!(msg.contains(part), "{part} missing from: {msg}");
         }
     }
@@ -715,14 +724,20 @@ duration = 1.0
                 .joints
                 .map(|j| j.holding.unwrap())
         };
-        let default = holding("");
-        let datasheet = holding("[plant]\nservo_model = \"datasheet\"");
-        for (i, (d, sheet)) in default.iter().zip(datasheet.iter()).enumerate() {
+        let urdf = holding("[plant]\nservo_model = \"urdf\"");
+        let datasheet = holding("");
+        for (i, (d, sheet)) in urdf.iter().zip(datasheet.iter()).enumerate() {
             // 1 / (10 N m s/rad x 500 1/s), the model's holding stiffness.
             assert!((d.compliance - 2e-4).abs() < 1e-9, "joint {}: {d:?}", i + 1);
             assert_eq!((d.deadband_us, sheet.deadband_us), (1.0, 8.0));
+            // One over the loop's 500 1/s gain, in both models.
+            assert_eq!((d.lag_s, sheet.lag_s), (0.002, 0.002));
             let stall = lynx_plant::ARM_SERVOS[i].stall_torque.value as f32;
             assert_eq!((d.stall_torque, sheet.stall_torque), (stall, stall));
+        }
+        let still = holding("[firmware]\nband_follows_motion = false");
+        for h in still {
+            assert_eq!(h.lag_s, 0.0);
         }
     }
 
@@ -733,6 +748,7 @@ duration = 1.0
             compliance: 3e-4,
             deadband_us: 5.0,
             stall_torque: 1.1,
+            lag_s: 0.003,
         };
         let mut base = Calibration::LEGEND;
         base.joints[2].holding = Some(measured);

@@ -20,10 +20,12 @@ impl Scenario {
 
     /// `base` with the holding figures of the plant's servo models where `base` has none:
     /// the compliance is one over the model's holding stiffness (motor damping x gain), the
-    /// dead band and stall torque are the model's (the datasheet's stall torque where the
-    /// model takes the URDF's, which equals it).
+    /// lag one over its loop gain (0 without `firmware.band_follows_motion`), the dead band
+    /// and stall torque are the model's (the datasheet's stall torque where the model takes
+    /// the URDF's, which equals it).
     pub fn believed_calibration(&self, base: &Calibration) -> Calibration {
         let models = self.plant_config().servos;
+        let follows = self.firmware.band_follows_motion;
         let mut cal = *base;
         for ((joint, model), sheet) in cal
             .joints
@@ -36,6 +38,11 @@ impl Scenario {
                     compliance: (1.0 / (model.motor_damping * model.gain)) as f32,
                     deadband_us: model.deadband_us as f32,
                     stall_torque: model.stall_torque.unwrap_or(sheet.stall_torque.value) as f32,
+                    lag_s: if follows {
+                        (1.0 / model.gain) as f32
+                    } else {
+                        0.0
+                    },
                 });
             }
         }

@@ -192,9 +192,10 @@ pub enum PlantSpeed {
     /// Steps with no contact point within 1 cm run one substep (of more sweeps), about 1.5x
     /// faster; steps near a contact run as [`PlantSpeed::Reference`] does. Free motion is
     /// integrated more coarsely: the judged position RMS of the shipped scenarios that touch
-    /// nothing moves by up to about 0.4 mm (1.2 mm where latency jitter is injected) and
-    /// their max by up to 1.6 mm (4.6 mm); the scenarios that collide touch the same pairs,
-    /// after which their figures part by centimetres (`lynx-hil bench --agreement`). For
+    /// nothing moves by up to about 0.4 mm (1.2 mm where latency jitter is injected, 3.6 mm
+    /// in position control, whose base overshoots its jumping targets) and their max by up
+    /// to 1.6 mm (4.6 mm; 18 mm); the scenarios that collide touch the same pairs,
+    /// after which their figures part by up to 0.3 mm (`lynx-hil bench --agreement`). For
     /// quick exploration, not for the judged figures.
     Fast,
 }

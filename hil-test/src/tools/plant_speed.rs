@@ -1,7 +1,8 @@
 //! The agreement of the plant's two speeds: every shipped physics scenario run in the loop
 //! with [`PlantSpeed::Reference`] and with [`PlantSpeed::Fast`], its judged tool position
 //! RMS and max, the pairs that touched, its outcome and where its parts were placed, side by
-//! side.
+//! side; and beside them the reference again with its start nudged by [`NUDGE`], the
+//! reference's own sensitivity, the floor under any agreement a changed plant can reach.
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -14,6 +15,11 @@ use crate::bench::choice::FirmwareChoice;
 use crate::lockstep::observe;
 use crate::record::Outcome;
 use crate::scenario::Scenario;
+
+/// How far the nudged reference run starts the base joint from the scenario's start (rad):
+/// a microradian, 0.3 um at the tool, beyond f32's rounding of any joint angle the arm
+/// reaches (its ulp at 2 rad is 0.24 urad) and far inside every servo's dead band.
+pub const NUDGE: f64 = 1e-6;
 
 /// The judged figures of one run.
 #[derive(Debug, Clone, PartialEq)]
@@ -39,6 +45,8 @@ pub struct Agreement {
     pub reference: Figures,
     /// At [`PlantSpeed::Fast`].
     pub fast: Figures,
+    /// At [`PlantSpeed::Reference`], the base joint starting [`NUDGE`] further.
+    pub nudged: Figures,
 }
 
 impl Agreement {
@@ -63,6 +71,16 @@ impl Agreement {
             .zip(f.values())
             .map(|(a, b)| (a - b).abs())
             .fold(0.0, f64::max)
+    }
+
+    /// |nudged - reference| of the RMS (m): how far the reference moves by itself.
+    pub fn nudged_rms_delta(&self) -> f64 {
+        delta(self.reference.rms, self.nudged.rms)
+    }
+
+    /// |nudged - reference| of the max (m).
+    pub fn nudged_max_delta(&self) -> f64 {
+        delta(self.reference.max, self.nudged.max)
     }
 
     /// Whether the same pairs touched under both speeds.
@@ -122,11 +140,15 @@ pub fn compare(files: &[PathBuf]) -> Result<Vec<Agreement>> {
     let mut rows = Vec::new();
     for f in files {
         let s = Scenario::load(f)?;
-        let run = |speed| figures(&s, speed).with_context(|| format!("running {}", s.name));
+        let run =
+            |s: &Scenario, speed| figures(s, speed).with_context(|| format!("running {}", s.name));
+        let mut nudged = s.clone();
+        nudged.plant.start[0] += NUDGE;
         rows.push(Agreement {
             scenario: s.name.clone(),
-            reference: run(PlantSpeed::Reference)?,
-            fast: run(PlantSpeed::Fast)?,
+            reference: run(&s, PlantSpeed::Reference)?,
+            fast: run(&s, PlantSpeed::Fast)?,
+            nudged: run(&nudged, PlantSpeed::Reference)?,
         });
     }
     Ok(rows)
@@ -137,8 +159,17 @@ pub fn table(rows: &[Agreement]) -> String {
     let width = super::realtime::scenario_width(rows.iter().map(|r| r.scenario.as_str()));
     let mm = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{:.4}", v * 1e3));
     let mut s = format!(
-        "{:<width$} {:>9} {:>9} {:>8} {:>9} {:>9} {:>8} {:>8}  outcome; contacts\n",
-        "scenario", "rms_ref", "rms_fast", "d_rms", "max_ref", "max_fast", "d_max", "d_place"
+        "{:<width$} {:>9} {:>9} {:>8} {:>9} {:>9} {:>8} {:>8} {:>8} {:>8}  outcome; contacts\n",
+        "scenario",
+        "rms_ref",
+        "rms_fast",
+        "d_rms",
+        "max_ref",
+        "max_fast",
+        "d_max",
+        "d_place",
+        "n_rms",
+        "n_max"
     );
     for r in rows {
         let contacts = if r.same_contacts() {
@@ -165,7 +196,7 @@ pub fn table(rows: &[Agreement]) -> String {
         };
         let _ = writeln!(
             s,
-            "{:<width$} {:>9} {:>9} {:>8.4} {:>9} {:>9} {:>8.4} {:>8}  {outcome}; {contacts}",
+            "{:<width$} {:>9} {:>9} {:>8.4} {:>9} {:>9} {:>8.4} {:>8} {:>8.4} {:>8.4}  {outcome}; {contacts}",
             r.scenario,
             mm(r.reference.rms),
             mm(r.fast.rms),
@@ -174,17 +205,24 @@ pub fn table(rows: &[Agreement]) -> String {
             mm(r.fast.max),
             r.max_delta() * 1e3,
             place,
+            r.nudged_rms_delta() * 1e3,
+            r.nudged_max_delta() * 1e3,
         );
     }
     let worst = |f: fn(&Agreement) -> f64| rows.iter().map(f).fold(0.0, f64::max) * 1e3;
     let _ = writeln!(
         s,
-        "(mm; ref: the reference plant speed, the default; fast: the fast one)\n\
-         largest |d_rms| {:.4} mm, largest |d_max| {:.4} mm, contacts differ in {} of {} scenarios",
+        "(mm; ref: the reference plant speed, the default; fast: the fast one; n_: the reference \
+         with the base starting {} rad further, against the reference)\n\
+         largest |d_rms| {:.4} mm, largest |d_max| {:.4} mm, contacts differ in {} of {} scenarios\n\
+         the reference nudged: largest |n_rms| {:.4} mm, largest |n_max| {:.4} mm",
+        NUDGE,
         worst(Agreement::rms_delta),
         worst(Agreement::max_delta),
         rows.iter().filter(|r| !r.same_contacts()).count(),
-        rows.len()
+        rows.len(),
+        worst(Agreement::nudged_rms_delta),
+        worst(Agreement::nudged_max_delta),
     );
     s
 }

@@ -503,7 +503,7 @@ fn bench_agreement_shows_both_plant_speeds_and_their_differences() {
         header,
         [
             "scenario", "rms_ref", "rms_fast", "d_rms", "max_ref", "max_fast", "d_max", "d_place",
-            "outcome;", "contacts"
+            "n_rms", "n_max", "outcome;", "contacts"
         ]
     );
     let row: Vec<&str> = lines.next().unwrap_or("").split_whitespace().collect();
@@ -511,12 +511,18 @@ fn bench_agreement_shows_both_plant_speeds_and_their_differences() {
     let mm = |i: usize| row[i].parse::<f64>().unwrap_or(f64::NAN);
     assert!((mm(3) - (mm(2) - mm(1)).abs()).abs() < 2e-4, "{out}");
     assert!((mm(6) - (mm(5) - mm(4)).abs()).abs() < 2e-4, "{out}");
+    // A microradian at the base moves this run's max: the reference's own sensitivity.
+    assert!(mm(8) >= 0.0 && mm(9) > 0.0, "{out}");
     let cut = lines.next().unwrap_or("");
     assert!(
         cut.ends_with("collision; finger_left / table, finger_right / table"),
         "{out}"
     );
     assert!(out.contains("contacts differ in 0 of 2 scenarios"), "{out}");
+    assert!(
+        out.contains("\nthe reference nudged: largest |n_rms| "),
+        "{out}"
+    );
 }
 
 #[test]

@@ -21,7 +21,9 @@
 //! An answer carries the sequence number of its request. A frame that fails COBS or the
 //! CRC is dropped; the bench sends its request again when the answer is missing or spoilt,
 //! and the board, seeing the same request again (same sequence number, same CRC), writes its
-//! [`AnswerCache`]d answer once more instead of polling the firmware a second time. The CRC
+//! [`AnswerCache`]d answer once more instead of polling the firmware a second time. A board
+//! writes its frames as they are encoded ([`write_answer`]), a COBS block at a time, so no
+//! frame-sized buffer sits on its stack. The CRC
 //! is the link's CRC-32C ([`crate::link::frame::CRC`]), for the same reason: frames of
 //! several hundred bytes.
 
@@ -157,30 +159,88 @@ pub struct Frame<'a> {
 /// The frame begins with a delimiter as well as ending with one: whatever noise came
 /// before it, the receiver starts the frame afresh.
 pub fn encode_frame(seq: u16, parts: &[&[u8]], out: &mut [u8]) -> Result<usize, LineFull> {
-    let seq = seq.to_le_bytes();
     let payload = SEQ_LEN + parts.iter().map(|p| p.len()).sum::<usize>();
     let full = LineFull {
         capacity: out.len(),
         needed: frame_len(payload),
     };
-    let (first, out) = out.split_first_mut().ok_or(full)?;
-    *first = 0;
+    let mut len = 0;
+    stream_frame(seq, parts, &mut |bytes| {
+        let room = out.get_mut(len..len + bytes.len()).ok_or(full)?;
+        room.copy_from_slice(bytes);
+        len += bytes.len();
+        Ok(())
+    })?;
+    Ok(len)
+}
+
+/// Bytes of one COBS block: its code byte and up to 254 bytes of data.
+const COBS_BLOCK: usize = 255;
+
+/// Hands the frame of `seq` and `parts` to `sink` in pieces of at most 255 bytes, as it is
+/// encoded: the leading delimiter, each COBS block once its code is known, the closing
+/// delimiter. Stops at the first error of `sink`. One copy in an image, out of
+/// line, whatever writes the pieces: inlined at each of its callers it cost 6 KiB of flash.
+#[inline(never)]
+pub fn stream_frame(
+    seq: u16,
+    parts: &[&[u8]],
+    sink: &mut dyn FnMut(&[u8]) -> Result<(), LineFull>,
+) -> Result<(), LineFull> {
+    let seq = seq.to_le_bytes();
     // One loop over the parts for each of CRC and COBS: one copy of each in the image.
     let mut digest = CRC.digest();
     for part in core::iter::once(&seq[..]).chain(parts.iter().copied()) {
         digest.update(part);
     }
     let crc = digest.finalize().to_le_bytes();
-    let mut encoder = cobs::CobsEncoder::new(out);
+    sink(&[0])?;
+    // The block being encoded: its code byte (a placeholder until the block ends), then
+    // its data. The state machine's indices count from the frame's start; a block always
+    // starts at its own code byte, so the index is not needed.
+    let mut block = [0u8; COBS_BLOCK];
+    let mut fill = 1;
+    let mut state = cobs::EncoderState::default();
+    // A payload that ends with a full block needs no block after it (as the cobs crate's
+    // own encoder writes it, so the frames are the same bytes).
+    let mut after_full = false;
     for part in core::iter::once(&seq[..])
         .chain(parts.iter().copied())
         .chain(core::iter::once(&crc[..]))
     {
-        encoder.push(part).map_err(|_| full)?;
+        for &byte in part {
+            after_full = false;
+            let code = match state.push(byte) {
+                cobs::PushResult::AddSingle(b) => {
+                    put(&mut block, &mut fill, b);
+                    continue;
+                }
+                cobs::PushResult::ModifyFromStartAndSkip((_, code)) => code,
+                cobs::PushResult::ModifyFromStartAndPushAndSkip((_, code, b)) => {
+                    put(&mut block, &mut fill, b);
+                    after_full = true;
+                    code
+                }
+            };
+            block[0] = code;
+            sink(block.get(..fill).unwrap_or(&[]))?;
+            fill = 1;
+        }
     }
-    let len = encoder.finalize();
-    *out.get_mut(len).ok_or(full)? = 0;
-    Ok(len + 2)
+    if !after_full {
+        let (_, code) = state.finalize();
+        block[0] = code;
+        sink(block.get(..fill).unwrap_or(&[]))?;
+    }
+    sink(&[0])
+}
+
+/// Appends `byte` to a COBS block (the state machine ends a block before it overflows).
+fn put(block: &mut [u8; COBS_BLOCK], fill: &mut usize, byte: u8) {
+    if let Some(slot) = block.get_mut(*fill) {
+        *slot = byte;
+        *fill += 1;
+    }
 }
 
 /// Writes a request frame: `message`, then `host` (the host bytes of a period; empty for
@@ -213,6 +273,31 @@ pub fn encode_answer(
 /// Writes a panic frame: the board's last words.
 pub fn encode_panic(seq: u16, text: &[u8], out: &mut [u8]) -> Result<usize, LineFull> {
     encode_frame(seq, &[&[PANIC_TAG], text], out)
+}
+
+/// Hands an answer frame (as [`encode_answer`] writes it) to `write` as it is encoded.
+pub fn write_answer(
+    seq: u16,
+    message: ToBench,
+    host: &[u8],
+    servo: &[u8],
+    mut write: impl FnMut(&[u8]),
+) {
+    let mut head = [0u8; MAX_MESSAGE_LEN];
+    let n = message.encode(&mut head);
+    let parts = [head.get(..n).unwrap_or(&[]), host, servo];
+    let _ = stream_frame(seq, &parts, &mut |bytes| {
+        write(bytes);
+        Ok(())
+    });
+}
+
+/// Hands a panic frame (as [`encode_panic`] writes it) to `write` as it is encoded.
+pub fn write_panic(seq: u16, text: &[u8], mut write: impl FnMut(&[u8])) {
+    let _ = stream_frame(seq, &[&[PANIC_TAG], text], &mut |bytes| {
+        write(bytes);
+        Ok(())
+    });
 }
 
 /// A request as the board reads it.
@@ -320,12 +405,24 @@ fn expect_len(declared: usize, rest: &[u8]) -> Result<(), LineError> {
 /// the compiler laid out `Firmware::poll`, and so the instructions a tick costs).
 #[derive(Debug)]
 pub struct LineDecoder<const N: usize> {
-    buf: [u8; N],
+    buf: Decoded<N>,
     len: usize,
     /// Encoded bytes since the last delimiter.
     encoded: usize,
     cobs: cobs::DecoderState,
     discarding: bool,
+}
+
+/// A decoder's buffer, laid out so that a period's host bytes land word-aligned: they
+/// follow the sequence number and the 3-byte [`ToBoard::Period`], 5 bytes into the frame,
+/// so the frame starts 3 bytes into the aligned buffer. A board hands them to the firmware
+/// where they are, and the link's decoder copies them with word moves (it does only when
+/// they are aligned; a tick's cost is to be the firmware's, not the line's).
+#[derive(Debug)]
+#[repr(C, align(4))]
+struct Decoded<const N: usize> {
+    lead: [u8; 3],
+    data: [u8; N],
 }
 
 impl<const N: usize> Default for LineDecoder<N> {
@@ -338,7 +435,10 @@ impl<const N: usize> LineDecoder<N> {
     /// An empty decoder.
     pub const fn new() -> Self {
         LineDecoder {
-            buf: [0; N],
+            buf: Decoded {
+                lead: [0; 3],
+                data: [0; N],
+            },
             len: 0,
             encoded: 0,
             cobs: cobs::DecoderState::Idle,
@@ -358,7 +458,7 @@ impl<const N: usize> LineDecoder<N> {
             let Ok(cobs::DecodeResult::DataContinue(b)) = self.cobs.feed(byte) else {
                 return None;
             };
-            return match self.buf.get_mut(self.len) {
+            return match self.buf.data.get_mut(self.len) {
                 Some(slot) => {
                     *slot = b;
                     self.len += 1;
@@ -381,7 +481,7 @@ impl<const N: usize> LineDecoder<N> {
         if !complete {
             return Some(Err(LineError::Cobs { len: encoded }));
         }
-        Some(check(self.buf.get(..len).unwrap_or(&[])))
+        Some(check(self.buf.data.get(..len).unwrap_or(&[])))
     }
 }
 
@@ -405,50 +505,30 @@ fn check(decoded: &[u8]) -> Result<Frame<'_>, LineError> {
     })
 }
 
-/// The board's last answer, kept encoded so that a repeated request gets it again without
-/// a second poll of the firmware. `N` bytes hold the longest answer frame.
-#[derive(Debug, Clone)]
-pub struct AnswerCache<const N: usize> {
-    key: Option<(u16, u32)>,
-    frame: [u8; N],
-    len: usize,
+/// The board's last answer, kept so that a repeated request gets it again without a second
+/// poll of the firmware: the request it answered and its message. The host and servo bytes
+/// behind it are the board's output buffers, which stay as they were until the next new
+/// request, so the frame is encoded again from them ([`write_answer`]) rather than kept.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct AnswerCache {
+    last: Option<((u16, u32), ToBench)>,
 }
 
-impl<const N: usize> Default for AnswerCache<N> {
-    fn default() -> Self {
-        Self::new()
-    }
-}
-
-impl<const N: usize> AnswerCache<N> {
+impl AnswerCache {
     /// An empty cache: no request is a repeat.
     pub const fn new() -> Self {
-        AnswerCache {
-            key: None,
-            frame: [0; N],
-            len: 0,
-        }
+        AnswerCache { last: None }
     }
 
-    /// The answer frame to write again when `request` repeats the last one answered.
-    pub fn replay(&self, request: &Frame<'_>) -> Option<&[u8]> {
-        (self.key == Some((request.seq, request.check)))
-            .then(|| self.frame.get(..self.len).unwrap_or(&[]))
+    /// The answer to send again when `request` repeats the last one answered.
+    pub fn replay(&self, request: &Frame<'_>) -> Option<ToBench> {
+        let (key, message) = self.last?;
+        (key == (request.seq, request.check)).then_some(message)
     }
 
-    /// Encodes the answer to `request` (message, host bytes, servo bytes), keeps it for a
-    /// repeat and returns the frame to write.
-    pub fn answer(
-        &mut self,
-        request: &Frame<'_>,
-        message: ToBench,
-        host: &[u8],
-        servo: &[u8],
-    ) -> Result<&[u8], LineFull> {
-        self.key = None;
-        self.len = encode_answer(request.seq, message, host, servo, &mut self.frame)?;
-        self.key = Some((request.seq, request.check));
-        Ok(self.frame.get(..self.len).unwrap_or(&[]))
+    /// Keeps `message` as the answer to `request`.
+    pub fn remember(&mut self, request: &Frame<'_>, message: ToBench) {
+        self.last = Some(((request.seq, request.check), message));
     }
 }
 

@@ -16,7 +16,7 @@
 use lynx_firmware::firmware::{Firmware, InitError};
 use lynx_firmware::link::ScalarKind;
 use lynx_firmware::lockstep::one_line::{
-    AnswerCache, Frame, LineDecoder, Request, answer_frame_len, encode_panic, request_frame_len,
+    AnswerCache, LineDecoder, Request, request_frame_len, write_answer, write_panic,
 };
 use lynx_firmware::lockstep::{ToBench, ToBoard, last_words};
 use lynx_firmware::robot::RobotDescription;
@@ -33,16 +33,8 @@ pub const HOST_TX_CAPACITY: usize = 512;
 pub const SERVO_TX_CAPACITY: usize = 256;
 /// Longest request frame on the line: a period with [`RX_CAPACITY`] host bytes.
 pub const REQUEST_FRAME_CAPACITY: usize = request_frame_len(RX_CAPACITY);
-/// Longest answer frame on the line: a period's full output.
-pub const ANSWER_FRAME_CAPACITY: usize = answer_frame_len(HOST_TX_CAPACITY, SERVO_TX_CAPACITY);
 /// Longest panic message sent; a longer one is cut (its start says where it happened).
 pub const MAX_PANIC_LEN: usize = 200;
-
-/// A period's host bytes, word-aligned for [`Firmware::poll`]. In the frame they start at an
-/// odd offset; the link's decoder copies them with word moves only when they are aligned,
-/// and a tick's cost is to be the firmware's, not the line's.
-#[repr(align(4))]
-struct HostBytes([u8; RX_CAPACITY]);
 
 /// One serial line of a board, polled.
 pub trait SerialLine {
@@ -118,8 +110,7 @@ pub fn run_one_line<T: Real, L: SerialLine, C: CycleClock>(
     // Untouched since power-up: a Hello needs no second build (nor its stack).
     let mut fresh = true;
     let mut decoder = LineDecoder::<REQUEST_FRAME_CAPACITY>::new();
-    let mut cache = AnswerCache::<ANSWER_FRAME_CAPACITY>::new();
-    let mut rx = HostBytes([0; RX_CAPACITY]);
+    let mut cache = AnswerCache::new();
     let mut host_out: heapless::Vec<u8, HOST_TX_CAPACITY> = heapless::Vec::new();
     let mut servo_out: heapless::Vec<u8, SERVO_TX_CAPACITY> = heapless::Vec::new();
     loop {
@@ -128,7 +119,10 @@ pub fn run_one_line<T: Real, L: SerialLine, C: CycleClock>(
             continue;
         };
         if let Some(again) = cache.replay(&frame) {
-            line.write_all(again);
+            // The output buffers still hold what that answer carried.
+            write_answer(frame.seq, again, &host_out, &servo_out, |b| {
+                line.write_all(b)
+            });
             continue;
         }
         let Ok(request) = Request::parse(frame.body) else {
@@ -150,15 +144,10 @@ pub fn run_one_line<T: Real, L: SerialLine, C: CycleClock>(
             }
             ToBoard::Period { .. } => {
                 fresh = false;
-                let Some(host) = rx.0.get_mut(..request.host.len()) else {
-                    halt_one_line(
-                        &mut line,
-                        "one line: more host bytes than the board receives",
-                    )
-                };
-                host.copy_from_slice(request.host);
+                // Where the decoder left them, word-aligned; the bench sends no more than
+                // the RX_CAPACITY the board reports in Ready.
                 let f = built(&mut firmware, &mut line);
-                period(f, &clock, host, &mut host_out, &mut servo_out)
+                period(f, &clock, request.host, &mut host_out, &mut servo_out)
             }
             ToBoard::Resources => {
                 host_out.clear();
@@ -169,7 +158,10 @@ pub fn run_one_line<T: Real, L: SerialLine, C: CycleClock>(
                 }
             }
         };
-        send_answer(&mut line, &mut cache, &frame, answer, &host_out, &servo_out);
+        cache.remember(&frame, answer);
+        write_answer(frame.seq, answer, &host_out, &servo_out, |b| {
+            line.write_all(b)
+        });
     }
 }
 
@@ -197,30 +189,12 @@ fn period<T: Real, C: CycleClock>(
     }
 }
 
-fn send_answer<L: SerialLine>(
-    line: &mut L,
-    cache: &mut AnswerCache<ANSWER_FRAME_CAPACITY>,
-    request: &Frame<'_>,
-    answer: ToBench,
-    host: &[u8],
-    servo: &[u8],
-) {
-    match cache.answer(request, answer, host, servo) {
-        Ok(bytes) => line.write_all(bytes),
-        // The capacities above are sized for it: a frame that does not fit is a bug.
-        Err(_) => halt_one_line(line, "one line: an answer does not fit its frame"),
-    }
-}
-
 /// Sends `message` (cut to [`MAX_PANIC_LEN`] bytes) as a panic frame on `line`.
 pub fn send_panic<L: SerialLine>(line: &mut L, message: &str) {
-    let mut frame = [0u8; answer_frame_len(MAX_PANIC_LEN, 0)];
     let text = message.as_bytes();
     let text = text.get(..MAX_PANIC_LEN).unwrap_or(text);
     // Sequence number 0: the bench takes a panic frame whatever it asked.
-    if let Ok(n) = encode_panic(0, text, &mut frame) {
-        line.write_all(frame.get(..n).unwrap_or(&[]));
-    }
+    write_panic(0, text, |b| line.write_all(b));
 }
 
 /// Sends `message` as the board's last words on the line (a panic frame), then answers

@@ -190,9 +190,34 @@ fn a_too_small_buffer_is_refused_with_the_size_needed() {
 }
 
 #[test]
+fn a_periods_host_bytes_come_out_of_the_decoder_word_aligned() {
+    for len in [0usize, 1, 30, 231, 512] {
+        let host: Vec<u8> = (0..len).map(|i| i as u8).collect();
+        let bytes = request_frame(
+            3,
+            ToBoard::Period {
+                host_len: len as u16,
+            },
+            &host,
+        );
+        let mut decoder = LineDecoder::<N>::new();
+        let mut seen = false;
+        for &b in &bytes {
+            if let Some(Ok(frame)) = decoder.push(b) {
+                let request = Request::parse(frame.body).unwrap();
+                assert_eq!(request.host, &host[..]);
+                assert_eq!(request.host.as_ptr() as usize % 4, 0, "{len} bytes");
+                seen = true;
+            }
+        }
+        assert!(seen, "{len} bytes");
+    }
+}
+
+#[test]
 fn only_the_same_request_again_gets_the_cached_answer() {
     let mut decoder = LineDecoder::<N>::new();
-    let mut cache = AnswerCache::<N>::new();
+    let mut cache = AnswerCache::new();
     let first = request_frame(10, ToBoard::Period { host_len: 1 }, b"a");
     let other = request_frame(10, ToBoard::Period { host_len: 1 }, b"b");
     let next = request_frame(11, ToBoard::Period { host_len: 1 }, b"a");
@@ -211,10 +236,14 @@ fn only_the_same_request_again_gets_the_cached_answer() {
         for &b in bytes.iter() {
             if let Some(Ok(frame)) = decoder.push(b) {
                 assert_eq!(cache.replay(&frame).is_some(), expect_replay);
+                let mut sent = Vec::new();
                 if let Some(old) = cache.replay(&frame) {
-                    assert_eq!(Some(&old.to_vec()), answered.last());
+                    write_answer(frame.seq, old, &[], &[], |b| sent.extend_from_slice(b));
+                    assert_eq!(Some(&sent), answered.last());
                 } else {
-                    answered.push(cache.answer(&frame, ready, &[], &[]).unwrap().to_vec());
+                    cache.remember(&frame, ready);
+                    write_answer(frame.seq, ready, &[], &[], |b| sent.extend_from_slice(b));
+                    answered.push(sent);
                 }
             }
         }
@@ -222,21 +251,62 @@ fn only_the_same_request_again_gets_the_cached_answer() {
     assert_eq!(answered.len(), 3);
 }
 
+/// The frame of `seq` and `parts` built from the cobs crate's one-shot encoder and the
+/// CRC of the whole payload: a reference apart from the streaming encoder.
+fn reference_frame(seq: u16, parts: &[&[u8]]) -> Vec<u8> {
+    let mut payload = seq.to_le_bytes().to_vec();
+    for p in parts {
+        payload.extend_from_slice(p);
+    }
+    payload.extend_from_slice(&CRC.checksum(&payload).to_le_bytes());
+    let mut encoded = vec![0u8; cobs::max_encoding_length(payload.len())];
+    let n = cobs::encode(&payload, &mut encoded);
+    let mut out = vec![0u8];
+    out.extend_from_slice(&encoded[..n]);
+    out.push(0);
+    out
+}
+
 #[test]
-fn an_answer_that_does_not_fit_leaves_nothing_to_replay() {
-    let mut decoder = LineDecoder::<N>::new();
-    let mut cache = AnswerCache::<16>::new();
-    let frame = request_frame(2, ToBoard::Resources, &[]);
-    for &b in &frame {
-        if let Some(Ok(f)) = decoder.push(b) {
-            assert!(cache.answer(&f, period_end(10, 0), &[1; 10], &[]).is_err());
-            assert!(cache.replay(&f).is_none());
+fn a_streamed_frame_is_the_one_shot_encoding_at_the_block_boundaries() {
+    // Runs of non-zero bytes around COBS's 254-byte block, and zeros at its edges.
+    for run in [0usize, 1, 253, 254, 255, 508, 509, 600] {
+        for zero_at in [None, Some(0), Some(run / 2), Some(run)] {
+            let mut data: Vec<u8> = (0..run).map(|i| (i % 255) as u8 + 1).collect();
+            if let Some(z) = zero_at {
+                data.insert(z.min(data.len()), 0);
+            }
+            let mut pieces = Vec::new();
+            write_panic(7, &data, |b| pieces.push(b.to_vec()));
+            assert!(pieces.iter().all(|p| p.len() <= 255), "run {run}");
+            assert_eq!(
+                pieces.concat(),
+                reference_frame(7, &[&[PANIC_TAG], &data]),
+                "run {run}, zero at {zero_at:?}"
+            );
         }
     }
 }
 
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(2000))]
+
+    #[test]
+    fn every_answer_streams_as_its_one_shot_encoding(
+        seq in any::<u16>(),
+        host in proptest::collection::vec(any::<u8>(), 0..600),
+        servo in proptest::collection::vec(any::<u8>(), 0..300),
+    ) {
+        let message = period_end(host.len(), servo.len());
+        let mut streamed = Vec::new();
+        write_answer(seq, message, &host, &servo, |b| streamed.extend_from_slice(b));
+        let mut head = [0u8; MAX_MESSAGE_LEN];
+        let n = message.encode(&mut head);
+        prop_assert_eq!(&streamed, &reference_frame(seq, &[&head[..n], &host, &servo]));
+        let mut out = vec![0u8; answer_frame_len(600, 300)];
+        let len = encode_answer(seq, message, &host, &servo, &mut out).unwrap();
+        prop_assert_eq!(&out[..len], &streamed[..]);
+    }
 
     /// Whatever noise came first, a clean frame after it is received intact, and nothing
     /// but it decodes to that frame.

@@ -120,9 +120,7 @@ pub fn run_one_line<T: Real, L: SerialLine, C: CycleClock>(
         };
         if let Some(again) = cache.replay(&frame) {
             // The output buffers still hold what that answer carried.
-            write_answer(frame.seq, again, &host_out, &servo_out, |b| {
-                line.write_all(b)
-            });
+            send_answer(&mut line, frame.seq, again, &host_out, &servo_out);
             continue;
         }
         let Ok(request) = Request::parse(frame.body) else {
@@ -159,9 +157,7 @@ pub fn run_one_line<T: Real, L: SerialLine, C: CycleClock>(
             }
         };
         cache.remember(&frame, answer);
-        write_answer(frame.seq, answer, &host_out, &servo_out, |b| {
-            line.write_all(b)
-        });
+        send_answer(&mut line, frame.seq, answer, &host_out, &servo_out);
     }
 }
 
@@ -187,6 +183,19 @@ fn period<T: Real, C: CycleClock>(
         cost,
         phases: firmware.phase_costs().map(|d| clock.instructions(d)),
     }
+}
+
+/// Writes the answer frame of request `seq` on `line`. Out of line: one copy of the line's
+/// writes in the image, not one at each answer.
+#[inline(never)]
+fn send_answer<L: SerialLine>(
+    line: &mut L,
+    seq: u16,
+    message: ToBench,
+    host: &[u8],
+    servo: &[u8],
+) {
+    write_answer(seq, message, host, servo, |b| line.write_all(b));
 }
 
 /// Sends `message` (cut to [`MAX_PANIC_LEN`] bytes) as a panic frame on `line`.

@@ -251,9 +251,25 @@ mod tests {
         .expect("parses");
         let h = c.firmware.joints[2].holding.expect("joint 3 holds");
         assert_eq!(
-            (h.compliance, h.deadband_us, h.stall_torque),
-            (0.0002, 8.0, 1.3)
+            (h.compliance, h.deadband_us, h.stall_torque, h.lag_s),
+            (0.0002, 8.0, 1.3, 0.0)
         );
         assert_eq!(c.firmware.joints[1].holding, None);
+    }
+
+    #[test]
+    fn a_loop_lag_goes_with_the_holding_figures_and_is_checked() {
+        let with = "[joint3]\ncompliance = 0.0002\ndeadband_us = 8\nstall_torque = 1.3\n";
+        let c = ArmCalibration::parse(&format!("{with}lag_s = 0.002\n")).expect("parses");
+        assert_eq!(c.firmware.joints[2].holding.map(|h| h.lag_s), Some(0.002));
+        let alone = ArmCalibration::parse("[joint3]\nlag_s = 0.002\n").unwrap_err();
+        let m = format!("{alone:#}");
+        assert!(m.contains("[joint3]") && m.contains("`lag_s`"), "{m}");
+        let long = ArmCalibration::parse(&format!("{with}lag_s = 0.5\n")).unwrap_err();
+        let m = format!("{long:#}");
+        assert!(
+            m.contains("holding.lag_s") && m.contains("0.5") && m.contains("0.1"),
+            "{m}"
+        );
     }
 }

@@ -188,13 +188,7 @@ fn period<T: Real, C: CycleClock>(
 /// Writes the answer frame of request `seq` on `line`. Out of line: one copy of the line's
 /// writes in the image, not one at each answer.
 #[inline(never)]
-fn send_answer<L: SerialLine>(
-    line: &mut L,
-    seq: u16,
-    message: ToBench,
-    host: &[u8],
-    servo: &[u8],
-) {
+fn send_answer<L: SerialLine>(line: &mut L, seq: u16, message: ToBench, host: &[u8], servo: &[u8]) {
     write_answer(seq, message, host, servo, |b| line.write_all(b));
 }
 

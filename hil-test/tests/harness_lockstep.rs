@@ -43,3 +43,17 @@ max_duration = 1.0
         "`firmware.control_period` = 0.5 is out of range: allowed 0.005 ..= 0.1"
     );
 }
+
+#[test]
+fn a_motion_whose_one_executed_reply_is_lost_ends_on_the_status_that_says_done() {
+    // Under this noise seed the firmware's single Executed reply of the circle is damaged on
+    // the host link; every Status after it says Done. The run must end there, not wait out
+    // the motion's time budget (18 s) and fail.
+    let files = lynx_hil::suite::resolve(&["fault_host_link_noise".into()]).unwrap();
+    let mut s = Scenario::load(&files[0]).unwrap();
+    s.faults.seed = 13;
+    let record = lynx_hil::suite::run_scenario(&s).unwrap();
+    let summary = &record.summary;
+    assert!(summary.passed, "{:?}", summary.notes);
+    assert!(summary.sim_time < 6.0, "ran {} s", summary.sim_time);
+}

@@ -316,6 +316,28 @@ fn a_retransmitted_request_gets_the_same_answer_and_no_second_effect() {
 }
 
 #[test]
+fn a_retransmitted_refusal_is_refused_again_though_the_state_now_allows_it() {
+    let mut b = Bench::new();
+    let start = Bench::frame(&Envelope {
+        id: 7,
+        request: Request::Start,
+    });
+    let refused = vec![Reply::Nack {
+        id: 7,
+        reason: NackReason::WrongState {
+            state: State::Idle,
+            request: RequestKind::Start,
+        },
+    }];
+    assert_eq!(b.poll(&start), refused);
+    b.load(seed_line());
+    assert_eq!(b.fw.state(), State::Armed);
+    // The same Start again (same id): the answer it was given, not a start.
+    assert_eq!(b.poll(&start), refused);
+    assert_eq!(b.fw.state(), State::Armed);
+}
+
+#[test]
 fn replacing_a_loaded_motion_reports_the_old_one_not_executed() {
     let mut b = Bench::new();
     let (first, _) = b.load(seed_line());

@@ -62,6 +62,26 @@ pub const TRACKING_LIMIT: f32 = 0.15;
 /// Replies kept to answer a retransmitted request without acting twice.
 pub const REMEMBERED_REPLIES: usize = 4;
 
+/// How a request was answered, kept to answer its retransmission the same: an
+/// acknowledgement or a refusal, the only replies a request's handler gives. Kept apart
+/// from [`Reply`], whose Status makes every slot 144 bytes (on a board, stack under every
+/// poll).
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Answered {
+    Ack,
+    Nack(NackReason),
+}
+
+impl Answered {
+    /// The reply to request `id`.
+    fn reply(self, id: u16) -> Reply {
+        match self {
+            Answered::Ack => Reply::Ack { id },
+            Answered::Nack(reason) => Reply::Nack { id, reason },
+        }
+    }
+}
+
 /// Where the firmware writes bytes: the host port or the servo port.
 pub trait ByteSink {
     /// Writes all of `bytes` or nothing.
@@ -175,7 +195,7 @@ pub struct Firmware<T: Real> {
     motion_t: T,
     tick_cost: u32,
     stopwatch: Stopwatch,
-    recent: Deque<(u16, RequestKind, Reply), REMEMBERED_REPLIES>,
+    recent: Deque<(u16, RequestKind, Answered), REMEMBERED_REPLIES>,
     stats: Statistics,
 }
 
@@ -327,16 +347,16 @@ impl<T: Real> Firmware<T> {
         self.stopwatch.enter(back);
     }
 
-    fn answer(&mut self, id: u16, kind: RequestKind, reply: Reply, host: &mut impl ByteSink) {
+    fn answer(&mut self, id: u16, kind: RequestKind, answer: Answered, host: &mut impl ByteSink) {
         if self.recent.is_full() {
             let _ = self.recent.pop_front();
         }
-        let _ = self.recent.push_back((id, kind, reply));
-        self.send(&reply, host);
+        let _ = self.recent.push_back((id, kind, answer));
+        self.send(&answer.reply(id), host);
     }
 
     fn nack(&mut self, id: u16, kind: RequestKind, reason: NackReason, host: &mut impl ByteSink) {
-        self.answer(id, kind, Reply::Nack { id, reason }, host);
+        self.answer(id, kind, Answered::Nack(reason), host);
     }
 
     fn wrong_state(&mut self, id: u16, kind: RequestKind, host: &mut impl ByteSink) {

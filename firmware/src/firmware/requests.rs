@@ -26,7 +26,7 @@ impl<T: Real> Firmware<T> {
             .recent
             .iter()
             .find(|(i, k, _)| *i == id && *k == kind)
-            .map(|(_, _, r)| *r)
+            .map(|(_, _, a)| a.reply(id))
         {
             self.send(&reply, host);
             return;
@@ -44,7 +44,7 @@ impl<T: Real> Firmware<T> {
             Request::Hold => self.on_hold(id, host, servo),
             Request::Resume => self.on_resume(id, host),
             Request::EmergencyStop => {
-                self.answer(id, kind, Reply::Ack { id }, host);
+                self.answer(id, kind, Answered::Ack, host);
                 self.enter_fault(Fault::EmergencyStop, host, servo);
             }
             Request::ClearFault => self.on_clear_fault(id, host),
@@ -77,13 +77,13 @@ impl<T: Real> Firmware<T> {
             };
             self.nack(id, kind, reason, host);
         } else {
-            self.answer(id, kind, Reply::Ack { id }, host);
+            self.answer(id, kind, Answered::Ack, host);
             self.send(&self.hello(), host);
         }
     }
 
     fn on_query(&mut self, id: u16, q: QueryKind, host: &mut impl ByteSink) {
-        self.answer(id, RequestKind::Query, Reply::Ack { id }, host);
+        self.answer(id, RequestKind::Query, Answered::Ack, host);
         let reply = match q {
             QueryKind::Status => Reply::Status(self.status(self.last_seq.unwrap_or(0))),
             QueryKind::Version => self.hello(),
@@ -103,7 +103,7 @@ impl<T: Real> Firmware<T> {
         self.period = T::of_micros(c.control_period_us);
         self.config = c.clone();
         self.update_sag();
-        self.answer(id, kind, Reply::Ack { id }, host);
+        self.answer(id, kind, Answered::Ack, host);
     }
 
     fn on_set_calibration(&mut self, id: u16, cal: &Calibration, host: &mut impl ByteSink) {
@@ -117,7 +117,7 @@ impl<T: Real> Firmware<T> {
             Ok(s) => {
                 self.servos = s;
                 self.update_sag();
-                self.answer(id, kind, Reply::Ack { id }, host);
+                self.answer(id, kind, Answered::Ack, host);
             }
             Err(e) => self.nack(id, kind, NackReason::InvalidConfiguration(e.into()), host),
         }
@@ -163,7 +163,7 @@ impl<T: Real> Firmware<T> {
                     origin: Origin::Load,
                 });
                 self.state = State::Armed;
-                self.answer(id, kind, Reply::Ack { id }, host);
+                self.answer(id, kind, Answered::Ack, host);
             }
         }
     }
@@ -188,7 +188,7 @@ impl<T: Real> Firmware<T> {
             decel: None,
         });
         self.state = State::Running;
-        self.answer(id, kind, Reply::Ack { id }, host);
+        self.answer(id, kind, Answered::Ack, host);
     }
 
     fn on_home(&mut self, id: u16, host: &mut impl ByteSink) {
@@ -203,7 +203,7 @@ impl<T: Real> Firmware<T> {
             ..LoadOptions::default()
         };
         let motion = self.approach_to(&home);
-        self.answer(id, kind, Reply::Ack { id }, host);
+        self.answer(id, kind, Answered::Ack, host);
         let Some(m) = motion else {
             return self.send(&Reply::Executed { id }, host);
         };
@@ -242,7 +242,7 @@ impl<T: Real> Firmware<T> {
         if let Some(r) = &mut self.running {
             r.decel = Some(scale);
         }
-        self.answer(id, RequestKind::Stop, Reply::Ack { id }, host);
+        self.answer(id, RequestKind::Stop, Answered::Ack, host);
     }
 
     fn on_hold(&mut self, id: u16, host: &mut impl ByteSink, servo: &mut impl ByteSink) {
@@ -253,7 +253,7 @@ impl<T: Real> Firmware<T> {
         self.qdot_cmd = Joints::zeros();
         self.held = true;
         self.state = State::Stopped;
-        self.answer(id, RequestKind::Hold, Reply::Ack { id }, host);
+        self.answer(id, RequestKind::Hold, Answered::Ack, host);
     }
 
     fn on_resume(&mut self, id: u16, host: &mut impl ByteSink) {
@@ -265,7 +265,7 @@ impl<T: Real> Firmware<T> {
         }
         self.held = false;
         self.state = State::Running;
-        self.answer(id, RequestKind::Resume, Reply::Ack { id }, host);
+        self.answer(id, RequestKind::Resume, Answered::Ack, host);
     }
 
     fn on_clear_fault(&mut self, id: u16, host: &mut impl ByteSink) {
@@ -274,6 +274,6 @@ impl<T: Real> Firmware<T> {
         }
         self.last_fault = None;
         self.state = State::Idle;
-        self.answer(id, RequestKind::ClearFault, Reply::Ack { id }, host);
+        self.answer(id, RequestKind::ClearFault, Answered::Ack, host);
     }
 }

@@ -95,6 +95,10 @@ pub struct ServoModel {
     pub gear_damping: f64,
 }
 
+/// The estimates every arm servo shares (loop gain, motor damping, speed margin, gear
+/// friction) with the URDF's speeds and stall torques and a 1 us dead band: the
+/// [`ServoModels::Urdf`] model, and the base the default [`ServoModels::Datasheet`] model
+/// puts the datasheets' figures on. Not the plant's default servo.
 impl Default for ServoModel {
     fn default() -> Self {
         Self {

@@ -285,16 +285,21 @@ pub fn write_answer(
 ) {
     let mut head = [0u8; MAX_MESSAGE_LEN];
     let n = message.encode(&mut head);
-    let parts = [head.get(..n).unwrap_or(&[]), host, servo];
-    let _ = stream_frame(seq, &parts, &mut |bytes| {
-        write(bytes);
-        Ok(())
-    });
+    stream_to(
+        seq,
+        &[head.get(..n).unwrap_or(&[]), host, servo],
+        &mut write,
+    );
 }
 
 /// Hands a panic frame (as [`encode_panic`] writes it) to `write` as it is encoded.
 pub fn write_panic(seq: u16, text: &[u8], mut write: impl FnMut(&[u8])) {
-    let _ = stream_frame(seq, &[&[PANIC_TAG], text], &mut |bytes| {
+    stream_to(seq, &[&[PANIC_TAG], text], &mut write);
+}
+
+/// [`stream_frame`] to a writer that takes every piece: it cannot fail.
+fn stream_to(seq: u16, parts: &[&[u8]], write: &mut impl FnMut(&[u8])) {
+    let _ = stream_frame(seq, parts, &mut |bytes| {
         write(bytes);
         Ok(())
     });

@@ -73,6 +73,10 @@ struct RunArgs {
     /// Also write each run as a recording (`<out>/<scenario>/run.mcap` for `mcap`).
     #[arg(long, value_enum)]
     record: Option<lynx_hil::recording::RecordFormat>,
+    /// Fail the run when a board's RAM at its stack's peak (statics + stack) is over this
+    /// many bytes in any scenario (CI: 8192, a small Cortex-M's RAM).
+    #[arg(long, value_name = "BYTES")]
+    ram_budget: Option<u64>,
 }
 
 #[derive(Args)]
@@ -180,7 +184,13 @@ fn run(args: &RunArgs) -> Result<ExitCode> {
         args.record,
     )?;
     out(&suite::print_summary(&result))?;
-    Ok(if result.all_passed() {
+    let misses = args
+        .ram_budget
+        .map_or_else(Vec::new, |b| suite::ram_budget_misses(&result, b));
+    for m in &misses {
+        out(&format!("FAIL {m}\n"))?;
+    }
+    Ok(if result.all_passed() && misses.is_empty() {
         ExitCode::SUCCESS
     } else {
         ExitCode::FAILURE

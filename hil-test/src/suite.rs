@@ -139,6 +139,29 @@ pub fn run_recorded(
     Ok(result)
 }
 
+/// One line per scenario whose board used more than `budget` bytes of RAM at its stack's
+/// peak (statics + stack), naming both figures. A board without its image (a serial board
+/// run without `--elf`) counts its stack alone.
+pub fn ram_budget_misses(result: &SuiteResult, budget: u64) -> Vec<String> {
+    result
+        .summaries
+        .iter()
+        .filter_map(|s| {
+            let r = s.resources?;
+            (r.ram_peak() > budget).then(|| {
+                format!(
+                    "{} on {}: RAM at the stack's peak {} B (statics {} + stack {}) is over the {budget} B budget",
+                    s.name,
+                    s.firmware,
+                    r.ram_peak(),
+                    r.static_ram,
+                    r.stack_peak
+                )
+            })
+        })
+        .collect()
+}
+
 /// The board's own figures, one row per scenario run on a board: instructions per control
 /// tick while a motion ran (min, median, max), the stack high-water mark, and the agreement
 /// with the in-process firmware.
@@ -343,5 +366,43 @@ pub fn error_summary(s: &Scenario, error: &str) -> Summary {
         agreement: None,
         line: None,
         resources: None,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::record::Resources;
+
+    fn run_with_ram(stack_peak: u32, static_ram: u64) -> SuiteResult {
+        let scenario = crate::scenario::Scenario::load(
+            &crate::scenario::shipped_dir().join("seed_4_2_joint1_alone.toml"),
+        )
+        .unwrap();
+        let mut summary = error_summary(&scenario, "none");
+        summary.firmware = "qemu-m0 (fixed)".into();
+        summary.resources = Some(Resources {
+            stack_peak,
+            stack_size: 16_380,
+            static_ram,
+            flash: 100_000,
+        });
+        SuiteResult {
+            summaries: vec![summary],
+            index: PathBuf::new(),
+            wall_time: 0.0,
+        }
+    }
+
+    #[test]
+    fn ram_budget_counts_statics_and_stack_and_allows_the_budget_itself() {
+        assert!(ram_budget_misses(&run_with_ram(8_188, 4), 8_192).is_empty());
+        let misses = ram_budget_misses(&run_with_ram(8_188, 8), 8_192);
+        assert_eq!(
+            misses,
+            [
+                "seed_4_2_joint1_alone on qemu-m0 (fixed): RAM at the stack's peak 8196 B (statics 8 + stack 8188) is over the 8192 B budget"
+            ]
+        );
     }
 }

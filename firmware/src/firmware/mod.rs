@@ -289,6 +289,8 @@ impl<T: Real> Firmware<T> {
 
     /// One control period: handles every frame in `rx` (a Tick runs the control step),
     /// then the watchdog.
+    // Out of line, so that a board's run loop does not take this frame into its own.
+    #[inline(never)]
     pub fn poll(&mut self, rx: &[u8], host: &mut impl ByteSink, servo: &mut impl ByteSink) {
         self.stopwatch.start();
         let mut ticked = false;
@@ -347,6 +349,9 @@ impl<T: Real> Firmware<T> {
         self.stopwatch.enter(back);
     }
 
+    // Out of line, as `preempt`: the reply is built in this frame, not in the caller's
+    // (the Load's, under which its preflight runs).
+    #[inline(never)]
     fn answer(&mut self, id: u16, kind: RequestKind, answer: Answered, host: &mut impl ByteSink) {
         if self.recent.is_full() {
             let _ = self.recent.pop_front();
@@ -505,6 +510,7 @@ impl<T: Real> Firmware<T> {
         }
     }
 
+    #[inline(never)]
     fn preempt(&mut self, by: RequestKind, host: &mut impl ByteSink) {
         self.running = None;
         if let Some(l) = self.loaded.take() {
@@ -604,6 +610,8 @@ impl<T: Real> Firmware<T> {
         }
     }
 
+    // Out of line, as each request's handler (see `handle`).
+    #[inline(never)]
     fn tick(
         &mut self,
         seq: u32,

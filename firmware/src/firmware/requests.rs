@@ -10,6 +10,9 @@ const LOADABLE: [State; 4] = [State::Idle, State::Armed, State::Done, State::Sto
 impl<T: Real> Firmware<T> {
     /// Routes one decoded request. A retransmission (same id and kind as a recent one)
     /// gets the same answer and no second effect.
+    // Each handler, and `tick`, is out of line (`#[inline(never)]`). Inlined, their
+    // temporaries (replies, configurations, calibrations) were one 1.6 KB frame of `poll`'s
+    // on the M0, under which the Load's preflight and the tick's solve then ran.
     pub(super) fn handle(
         &mut self,
         env: &Envelope,
@@ -68,6 +71,7 @@ impl<T: Real> Firmware<T> {
         }
     }
 
+    #[inline(never)]
     fn on_hello(&mut self, id: u16, protocol: u16, host: &mut impl ByteSink) {
         let kind = RequestKind::Hello;
         if protocol != PROTOCOL_VERSION {
@@ -82,6 +86,7 @@ impl<T: Real> Firmware<T> {
         }
     }
 
+    #[inline(never)]
     fn on_query(&mut self, id: u16, q: QueryKind, host: &mut impl ByteSink) {
         self.answer(id, RequestKind::Query, Answered::Ack, host);
         let reply = match q {
@@ -92,6 +97,7 @@ impl<T: Real> Firmware<T> {
         self.send(&reply, host);
     }
 
+    #[inline(never)]
     fn on_configure(&mut self, id: u16, c: &Configuration, host: &mut impl ByteSink) {
         let kind = RequestKind::Configure;
         if !self.in_state(id, kind, &[State::Idle, State::Done], host) {
@@ -106,6 +112,7 @@ impl<T: Real> Firmware<T> {
         self.answer(id, kind, Answered::Ack, host);
     }
 
+    #[inline(never)]
     fn on_set_calibration(&mut self, id: u16, cal: &Calibration, host: &mut impl ByteSink) {
         let kind = RequestKind::SetCalibration;
         // Only before the first move: with the servos driven, the board holds pulses of the
@@ -123,6 +130,7 @@ impl<T: Real> Firmware<T> {
         }
     }
 
+    #[inline(never)]
     fn on_load(
         &mut self,
         id: u16,
@@ -168,6 +176,7 @@ impl<T: Real> Firmware<T> {
         }
     }
 
+    #[inline(never)]
     fn on_start(&mut self, id: u16, host: &mut impl ByteSink) {
         let kind = RequestKind::Start;
         if self.state != State::Armed {
@@ -191,6 +200,7 @@ impl<T: Real> Firmware<T> {
         self.answer(id, kind, Answered::Ack, host);
     }
 
+    #[inline(never)]
     fn on_home(&mut self, id: u16, host: &mut impl ByteSink) {
         let kind = RequestKind::Home;
         if !self.in_state(id, kind, &LOADABLE, host) {
@@ -231,6 +241,7 @@ impl<T: Real> Firmware<T> {
         self.state = State::Running;
     }
 
+    #[inline(never)]
     fn on_stop(&mut self, id: u16, host: &mut impl ByteSink) {
         if !self.in_state(id, RequestKind::Stop, &[State::Running], host) {
             return;
@@ -245,6 +256,7 @@ impl<T: Real> Firmware<T> {
         self.answer(id, RequestKind::Stop, Answered::Ack, host);
     }
 
+    #[inline(never)]
     fn on_hold(&mut self, id: u16, host: &mut impl ByteSink, servo: &mut impl ByteSink) {
         if !self.in_state(id, RequestKind::Hold, &[State::Running], host) {
             return;
@@ -256,6 +268,7 @@ impl<T: Real> Firmware<T> {
         self.answer(id, RequestKind::Hold, Answered::Ack, host);
     }
 
+    #[inline(never)]
     fn on_resume(&mut self, id: u16, host: &mut impl ByteSink) {
         if !self.in_state(id, RequestKind::Resume, &[State::Stopped], host) {
             return;
@@ -268,6 +281,7 @@ impl<T: Real> Firmware<T> {
         self.answer(id, RequestKind::Resume, Answered::Ack, host);
     }
 
+    #[inline(never)]
     fn on_clear_fault(&mut self, id: u16, host: &mut impl ByteSink) {
         if !self.in_state(id, RequestKind::ClearFault, &[State::Faulted], host) {
             return;

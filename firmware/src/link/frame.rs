@@ -378,6 +378,9 @@ impl<const N: usize> Decoder<N> {
         }
     }
 
+    // Out of line: postcard's temporaries for the largest requests then live only while a
+    // frame decodes, not under the handler the frame goes to.
+    #[inline(never)]
     fn decode_frame<M: DeserializeOwned>(&mut self, len: usize) -> Result<M, FrameError> {
         let encoded = self
             .buf

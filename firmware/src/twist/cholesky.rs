@@ -26,14 +26,25 @@ pub(super) struct Factor<T, const N: usize> {
     reason = "triangular loops: the index bounds are the algorithm"
 )]
 impl<T: Real, const N: usize> Factor<T, N> {
-    /// `None` where a pivot is not positive (as nalgebra's `Cholesky::new`).
-    pub(super) fn new(a: &[[T; N]; N], shift: T) -> Option<Self> {
-        let mut l = [[T::zero(); N]; N];
-        let mut inv_diag = [T::zero(); N];
+    /// A factor of nothing yet: room for [`Factor::refactor`], which its owner reuses.
+    pub(super) fn zeroed() -> Self {
+        Factor {
+            l: [[T::zero(); N]; N],
+            inv_diag: [T::zero(); N],
+        }
+    }
+
+    /// Factors `a + shift I` in place; false where a pivot is not positive (as nalgebra's
+    /// `Cholesky::new` returns `None`), the factor then unusable. In place because the
+    /// factor is 168 bytes in fixed point: returned by value it was built and copied on a
+    /// stack whose peak is the Load's preflight and the tick's solve.
+    pub(super) fn refactor(&mut self, a: &[[T; N]; N], shift: T) -> bool {
+        // Only the lower triangle is written, all of it: the upper stays zero from `zeroed`.
+        let Factor { l, inv_diag } = self;
         for j in 0..N {
             let d = (a[j][j] + shift).minus_products(l[j][..j].iter().map(|&x| (x, x)));
             if !(d > T::zero()) {
-                return None;
+                return false;
             }
             let ljj = sqrt(d);
             // A pivot is at least the smallest eigenvalue of a + shift I: the shift (1e-4,
@@ -51,7 +62,7 @@ impl<T: Real, const N: usize> Factor<T, N> {
                 l[i][j] = x * r;
             }
         }
-        Some(Factor { l, inv_diag })
+        true
     }
 
     /// x <- (L L^T)^-1 x: forward, then back substitution.

@@ -15,16 +15,18 @@ use crate::scalar::Real;
 
 /// Smallest eigenvalue of the symmetric positive semi-definite `a`, by inverse iteration
 /// on `a + shift I` (the shift keeps the solves bounded; eigenvectors do not change).
-/// Updates the warm-start vector. Returns the Rayleigh quotient v^T a v.
+/// Updates the warm-start vector. Returns the Rayleigh quotient v^T a v. `f` is room for
+/// the factor of `a + shift I`, left there.
 pub(super) fn smallest_eigenvalue_shifted<T: Real, const N: usize>(
     a: &[[T; N]; N],
     shift: T,
     iterations: usize,
     v: &mut [T; N],
+    f: &mut Factor<T, N>,
 ) -> T {
-    let Some(f) = Factor::new(a, shift) else {
+    if !f.refactor(a, shift) {
         return T::zero();
-    };
+    }
     let mut x = *v;
     // Each substitution multiplies a unit vector's length by at most 1 / sqrt(shift) (100
     // for the default shift): normalising between the two keeps every iterate within 100,
@@ -33,7 +35,7 @@ pub(super) fn smallest_eigenvalue_shifted<T: Real, const N: usize>(
     'iterate: for _ in 0..iterations.max(1) {
         let mut y = x;
         for half_step in [Factor::forward_mut, Factor::back_mut] {
-            half_step(&f, &mut y);
+            half_step(f, &mut y);
             match normalize(&y) {
                 Some(n) => y = n,
                 None => break 'iterate,

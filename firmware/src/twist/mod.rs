@@ -315,14 +315,18 @@ fn conditioned_solve<T: Real, const N: usize>(
             .solve_mut(&mut u);
         return Ok((sigma, lambda, u));
     }
-    let sigma2 = smallest_eigenvalue_shifted(a, shift_for(&config.damping), config.iterations, v);
+    // One factor's room for both: the inverse iteration's, then the damped solve's.
+    let mut f = Factor::zeroed();
+    let shift = shift_for(&config.damping);
+    let sigma2 = smallest_eigenvalue_shifted(a, shift, config.iterations, v, &mut f);
     let (sigma, lambda) = sigma_and_damping(config, sigma2)?;
-    let mut u = *rhs;
-    Factor::new(a, lambda * lambda)
-        .ok_or(SolveError::Singular {
+    if !f.refactor(a, lambda * lambda) {
+        return Err(SolveError::Singular {
             sigma_min: to_f32(sigma),
-        })?
-        .solve_mut(&mut u);
+        });
+    }
+    let mut u = *rhs;
+    f.solve_mut(&mut u);
     Ok((sigma, lambda, u))
 }
 
@@ -429,44 +433,18 @@ pub fn solve<T: Real>(
     } else {
         xw.map(|v| v.scale_by_power_of_two(exponent))
     };
-    let (qdot, sigma, lambda): ([T; JOINTS], T, T) = if active >= JOINTS {
-        // Joint-space normal equations: (Jw^T Jw + lambda^2 I) qdot = Jw^T xw. J^T J is
-        // symmetric: 15 dot products, mirrored.
-        let mut a = [[T::zero(); JOINTS]; JOINTS];
-        for r in 0..JOINTS {
-            for c in r..JOINTS {
-                let d = dot(&jw[r], &jw[c]);
-                a[r][c] = d;
-                a[c][r] = d;
-            }
-        }
-        screen_inputs(&a, xw, &x, cols)?;
-        let b = jw.map(|c| dot(&c, &xs));
-        let (sigma, lambda, q) = conditioned_solve(&a, &b, config, &mut ws.joint_space)?;
-        (q, sigma, lambda)
+    let (qdot, sigma, lambda) = if active >= JOINTS {
+        joint_space(jw, xw, &xs, (&x, cols), config, &mut ws.joint_space)?
     } else {
-        // Under-determined task: minimum-norm form qdot = Jw^T (Jw Jw^T + lambda^2 I)^-1 xw,
-        // with the unweighted rows decoupled by a diagonal entry larger than any eigenvalue.
-        let rows: [[T; JOINTS]; 6] = core::array::from_fn(|r| jw.map(|c| c[r]));
-        let mut a = [[T::zero(); 6]; 6];
-        for r in 0..6 {
-            for c in r..6 {
-                let d = dot(&rows[r], &rows[c]);
-                a[r][c] = d;
-                a[c][r] = d;
-            }
-        }
-        screen_inputs(&a, xw, &x, cols)?;
-        let big = (0..6).fold(T::one(), |t, i| t + a[i][i]);
-        if let Some(sw) = &sw {
-            for i in 0..6 {
-                if !(sw[i] > T::zero()) {
-                    a[i][i] = big;
-                }
-            }
-        }
-        let (sigma, lambda, y) = conditioned_solve(&a, &xs, config, &mut ws.task_space)?;
-        (jw.map(|c| dot(&c, &y)), sigma, lambda)
+        task_space(
+            jw,
+            sw.as_ref(),
+            xw,
+            &xs,
+            (&x, cols),
+            config,
+            &mut ws.task_space,
+        )?
     };
     let qdot = if exponent == 0 {
         qdot
@@ -525,6 +503,68 @@ pub fn solve<T: Real>(
         damping: lambda,
         quality,
     })
+}
+
+/// Joint-space normal equations: (Jw^T Jw + lambda^2 I) qdot = Jw^T xs, for a task that
+/// weighs every row. `inputs` are xi and J as given, for the error that names a bad one.
+/// Each form is out of line: inlined, both forms' matrices shared the solver's frame.
+#[inline(never)]
+fn joint_space<T: Real>(
+    jw: &[[T; 6]; JOINTS],
+    xw: &[T; 6],
+    xs: &[T; 6],
+    inputs: (&[T; 6], &[[T; 6]; JOINTS]),
+    config: &SolverConfig<T>,
+    v: &mut [T; JOINTS],
+) -> Result<([T; JOINTS], T, T), SolveError> {
+    // J^T J is symmetric: 15 dot products, mirrored.
+    let mut a = [[T::zero(); JOINTS]; JOINTS];
+    for r in 0..JOINTS {
+        for c in r..JOINTS {
+            let d = dot(&jw[r], &jw[c]);
+            a[r][c] = d;
+            a[c][r] = d;
+        }
+    }
+    screen_inputs(&a, xw, inputs.0, inputs.1)?;
+    let b = jw.map(|c| dot(&c, xs));
+    let (sigma, lambda, q) = conditioned_solve(&a, &b, config, v)?;
+    Ok((q, sigma, lambda))
+}
+
+/// Under-determined task (some rows weighted zero): minimum-norm form
+/// qdot = Jw^T (Jw Jw^T + lambda^2 I)^-1 xs, with the unweighted rows decoupled by a
+/// diagonal entry larger than any eigenvalue. `sw` are the rows' square-root weights.
+#[inline(never)]
+fn task_space<T: Real>(
+    jw: &[[T; 6]; JOINTS],
+    sw: Option<&[T; 6]>,
+    xw: &[T; 6],
+    xs: &[T; 6],
+    inputs: (&[T; 6], &[[T; 6]; JOINTS]),
+    config: &SolverConfig<T>,
+    v: &mut [T; 6],
+) -> Result<([T; JOINTS], T, T), SolveError> {
+    let rows: [[T; JOINTS]; 6] = core::array::from_fn(|r| jw.map(|c| c[r]));
+    let mut a = [[T::zero(); 6]; 6];
+    for r in 0..6 {
+        for c in r..6 {
+            let d = dot(&rows[r], &rows[c]);
+            a[r][c] = d;
+            a[c][r] = d;
+        }
+    }
+    screen_inputs(&a, xw, inputs.0, inputs.1)?;
+    let big = (0..6).fold(T::one(), |t, i| t + a[i][i]);
+    if let Some(sw) = sw {
+        for i in 0..6 {
+            if !(sw[i] > T::zero()) {
+                a[i][i] = big;
+            }
+        }
+    }
+    let (sigma, lambda, y) = conditioned_solve(&a, xs, config, v)?;
+    Ok((jw.map(|c| dot(&c, &y)), sigma, lambda))
 }
 
 /// The Moore-Penrose pseudoinverse J+ = (J^T J)^-1 J^T of a full-column-rank Jacobian

@@ -214,7 +214,8 @@ fn rows<const N: usize>(a: &SMatrix<f64, N, N>) -> [[f64; N]; N] {
     core::array::from_fn(|i| core::array::from_fn(|k| a[(i, k)]))
 }
 
-fn factors_solve_as_nalgebra<const N: usize>(seed: &mut u64, trial: usize) {
+/// `f` is one factor refactored for every trial, as the solver reuses its own.
+fn factors_solve_as_nalgebra<const N: usize>(seed: &mut u64, trial: usize, f: &mut Factor<f64, N>) {
     let a = random_spd::<N>(seed);
     let shift = 1e-3 * (trial % 3) as f64;
     let b = SVector::<f64, N>::from_fn(|i, _| 0.3 - 0.1 * i as f64);
@@ -233,7 +234,8 @@ fn factors_solve_as_nalgebra<const N: usize>(seed: &mut u64, trial: usize) {
     let m = rows(&a);
     let rhs: [f64; N] = core::array::from_fn(|i| b[i]);
     let mut x = rhs;
-    Factor::new(&m, shift).unwrap().solve_mut(&mut x);
+    assert!(f.refactor(&m, shift));
+    f.solve_mut(&mut x);
     check(&x, "L L^T");
     let ldl = Ldl::new(&m, shift).unwrap();
     let mut x = rhs;
@@ -251,9 +253,10 @@ fn factors_solve_as_nalgebra<const N: usize>(seed: &mut u64, trial: usize) {
 #[test]
 fn array_factors_solve_as_nalgebra_cholesky_does() {
     let mut seed = 5u64;
+    let (mut f5, mut f6) = (Factor::zeroed(), Factor::zeroed());
     for trial in 0..100 {
-        factors_solve_as_nalgebra::<5>(&mut seed, trial);
-        factors_solve_as_nalgebra::<6>(&mut seed, trial);
+        factors_solve_as_nalgebra::<5>(&mut seed, trial, &mut f5);
+        factors_solve_as_nalgebra::<6>(&mut seed, trial, &mut f6);
     }
     // Not positive definite: both refuse, as nalgebra does.
     let mut m = [[0.0; 5]; 5];
@@ -261,9 +264,11 @@ fn array_factors_solve_as_nalgebra_cholesky_does() {
         row[i] = 1.0;
     }
     m[3][3] = -1e-9;
-    assert!(Factor::new(&m, 0.0).is_none());
+    assert!(!f5.refactor(&m, 0.0));
     assert!(Ldl::new(&m, 0.0).is_none());
     assert!(Ldl::new(&m, 1e-3).is_some());
+    // The refused factor's room serves the next matrix as a fresh one would.
+    factors_solve_as_nalgebra::<5>(&mut seed, 0, &mut f5);
 }
 
 #[test]
@@ -281,7 +286,7 @@ fn unshifted_and_shifted_inverse_iterations_agree_on_the_smallest_eigenvalue() {
             .unwrap()
             .smallest_eigenvalue_and_solve(80, &mut v1, &[1.0, 2.0, 3.0, 4.0, 5.0])
             .unwrap();
-        let shifted = smallest_eigenvalue_shifted(&m, 1e-4, 80, &mut v2);
+        let shifted = smallest_eigenvalue_shifted(&m, 1e-4, 80, &mut v2, &mut Factor::zeroed());
         assert!(
             (unshifted - want).abs() < 1e-9 * (1.0 + want),
             "{unshifted} vs {want}"

@@ -299,14 +299,15 @@ impl<T: Real> Firmware<T> {
             self.stopwatch.enter(Phase::WireIn);
             let next = self.decoder.next_frame::<Envelope>(&mut rest);
             self.stopwatch.enter(Phase::Other);
-            let Some(frame) = next else { break };
+            // Borrowed where the decoder put it: a request is up to 236 bytes to copy.
+            let Some(frame) = &next else { break };
             // Corrupt frames are counted by the decoder and cannot be answered: they carry no
             // trustworthy id. The host resends what it does not see answered.
             if let Ok(env) = frame {
                 if matches!(env.request, Request::Tick { .. }) {
                     ticked = true;
                 }
-                self.handle(&env, host, servo);
+                self.handle(env, host, servo);
             }
         }
         self.watchdog(ticked, host, servo);

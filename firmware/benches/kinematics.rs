@@ -57,7 +57,7 @@ use lynx_firmware::jacobian::{Jacobian, Twist, jacobian};
 use lynx_firmware::motion::{MotionSpec, Orientation};
 use lynx_firmware::preflight::{self, PreflightConfig};
 use lynx_firmware::robot::{Joints, Robot};
-use lynx_firmware::scalar::{Fixed, Real, from_f64};
+use lynx_firmware::scalar::{FIXED_NAME, Fixed, Real, from_f64};
 use lynx_firmware::trajectory::Motion;
 use lynx_firmware::twist::{self, SolverConfig, Workspace, forward};
 
@@ -386,31 +386,31 @@ fn scalars(c: &mut Criterion) {
     let mut g = c.benchmark_group("jacobian");
     bench(&mut g, "f32", jac_call(r32));
     bench(&mut g, "f64", jac_call(r64));
-    bench(&mut g, "i16f16", jac_call(rfx));
+    bench(&mut g, FIXED_NAME, jac_call(rfx));
     g.finish();
 
     let mut g = c.benchmark_group("jacobian_dls");
     bench(&mut g, "f32", jac_dls_call(r32, "f32"));
     bench(&mut g, "f64", jac_dls_call(r64, "f64"));
-    bench(&mut g, "i16f16", jac_dls_call(rfx, "i16f16"));
+    bench(&mut g, FIXED_NAME, jac_dls_call(rfx, FIXED_NAME));
     g.finish();
 
     let mut g = c.benchmark_group("position_ik");
     bench(&mut g, "f32", ik_call(r32, "f32"));
     bench(&mut g, "f64", ik_call(r64, "f64"));
-    bench(&mut g, "i16f16", ik_call(rfx, "i16f16"));
+    bench(&mut g, FIXED_NAME, ik_call(rfx, FIXED_NAME));
     g.finish();
 
     let mut g = c.benchmark_group("fk");
     bench(&mut g, "f32", fk_call(r32));
     bench(&mut g, "f64", fk_call(r64));
-    bench(&mut g, "i16f16", fk_call(rfx));
+    bench(&mut g, FIXED_NAME, fk_call(rfx));
     g.finish();
 
     let mut g = c.benchmark_group("control_tick");
     bench(&mut g, "f32", tick_call(r32, "f32"));
     bench(&mut g, "f64", tick_call(r64, "f64"));
-    bench(&mut g, "i16f16", tick_call(rfx, "i16f16"));
+    bench(&mut g, FIXED_NAME, tick_call(rfx, FIXED_NAME));
     g.finish();
 }
 
@@ -509,7 +509,7 @@ fn ratio_table() {
     let [t32, t64, tfx] = best_interleaved([
         batch(tick_call(r32, "f32")),
         batch(tick_call(r64, "f64")),
-        batch(tick_call(rfx, "i16f16")),
+        batch(tick_call(rfx, FIXED_NAME)),
     ]);
     let rows = [
         Row::with_k(
@@ -526,7 +526,7 @@ fn ratio_table() {
             best_interleaved([
                 batch(jac_dls_call(r32, "f32")),
                 batch(jac_dls_call(r64, "f64")),
-                batch(jac_dls_call(rfx, "i16f16")),
+                batch(jac_dls_call(rfx, FIXED_NAME)),
                 batch(karm.jac_solve_call()),
             ]),
         ),
@@ -535,7 +535,7 @@ fn ratio_table() {
             best_interleaved([
                 batch(ik_call(r32, "f32")),
                 batch(ik_call(r64, "f64")),
-                batch(ik_call(rfx, "i16f16")),
+                batch(ik_call(rfx, FIXED_NAME)),
                 batch(karm.ik_call()),
             ]),
         ),
@@ -554,7 +554,7 @@ fn ratio_table() {
     );
     println!();
     println!(
-        "| operation | ours f32 | ours f64 | ours i16f16 | k f64 | k / ours f32 | k / ours f64 |"
+        "| operation | ours f32 | ours f64 | ours {FIXED_NAME} | k f64 | k / ours f32 | k / ours f64 |"
     );
     println!("|---|---:|---:|---:|---:|---:|---:|");
     for r in &rows {

@@ -63,10 +63,19 @@ impl core::error::Error for EncodeError {}
 ///
 /// One pass over the bytes: postcard serializes straight into `buf`, behind room for
 /// COBS's code bytes; the CRC is appended there, and COBS then encodes forward in place
-/// (its writes never overtake its reads). The bytes are those of postcard's `Cobs` and
-/// `CrcModifier` flavors, whose per-byte chain of flavors cost several times more.
+/// (its writes never overtake its reads). A frame of one COBS block, as most are, needs
+/// one byte of room, and then COBS moves no byte. The bytes are those of postcard's
+/// `Cobs` and `CrcModifier` flavors, whose per-byte chain of flavors cost several times
+/// more.
 pub fn encode<M: Serialize + ?Sized>(message: &M, buf: &mut [u8]) -> Result<usize, EncodeError> {
     let capacity = buf.len();
+    // Most frames are one COBS block: serialized one byte in, behind the room for the
+    // block's code byte, their non-zero bytes are already where COBS puts them.
+    if let Ok(payload) = serialize_at(message, buf, 1)
+        && payload + CRC_LEN <= SINGLE_BLOCK
+    {
+        return seal(buf, 1, payload);
+    }
     // Room for the code bytes of the largest frame the buffer could hold; a payload that
     // misses by that reservation alone is placed again with its exact need.
     let reserve = cobs_overhead(capacity);
@@ -91,6 +100,13 @@ pub fn encode<M: Serialize + ?Sized>(message: &M, buf: &mut [u8]) -> Result<usiz
         }
         Err(other) => return Err(EncodeError::Serialize(other)),
     };
+    seal(buf, start, payload)
+}
+
+/// Appends the CRC of the payload `buf[start..start + payload]`, COBS-encodes both into
+/// `buf[..]` and ends the frame with its delimiter; returns the frame's length.
+fn seal(buf: &mut [u8], start: usize, payload: usize) -> Result<usize, EncodeError> {
+    let capacity = buf.len();
     let end = start + payload;
     let crc = CRC.checksum(buf.get(start..end).unwrap_or(&[]));
     let full = EncodeError::BufferFull { capacity, payload };
@@ -113,7 +129,54 @@ fn serialize_at<M: Serialize + ?Sized>(
     let region = buf
         .get_mut(start..end)
         .ok_or(postcard::Error::SerializeBufferFull)?;
-    postcard::to_slice(message, region).map(|s| s.len())
+    postcard::serialize_with_flavor(
+        message,
+        Region {
+            buf: region,
+            len: 0,
+        },
+    )
+}
+
+/// postcard's `Slice` flavor, but a varint's one to five bytes are stored one by one: a
+/// `memcpy` call for each would cost more than the bytes (a Status has eight varints).
+struct Region<'a> {
+    buf: &'a mut [u8],
+    len: usize,
+}
+
+impl postcard::ser_flavors::Flavor for Region<'_> {
+    type Output = usize;
+
+    fn try_push(&mut self, byte: u8) -> postcard::Result<()> {
+        let slot = self
+            .buf
+            .get_mut(self.len)
+            .ok_or(postcard::Error::SerializeBufferFull)?;
+        *slot = byte;
+        self.len += 1;
+        Ok(())
+    }
+
+    fn try_extend(&mut self, data: &[u8]) -> postcard::Result<()> {
+        let end = self.len + data.len();
+        let out = self
+            .buf
+            .get_mut(self.len..end)
+            .ok_or(postcard::Error::SerializeBufferFull)?;
+        match (out, data) {
+            ([o], [a]) => *o = *a,
+            ([o0, o1], [a, b]) => (*o0, *o1) = (*a, *b),
+            ([o0, o1, o2], [a, b, c]) => (*o0, *o1, *o2) = (*a, *b, *c),
+            (out, data) => out.copy_from_slice(data),
+        }
+        self.len = end;
+        Ok(())
+    }
+
+    fn finalize(self) -> postcard::Result<usize> {
+        Ok(self.len)
+    }
 }
 
 /// COBS code bytes for `len` bytes of data, as postcard's `Cobs` flavor writes them: one
@@ -132,6 +195,9 @@ const fn cobs_overhead(len: usize) -> usize {
 fn cobs_encode_in_place(buf: &mut [u8], start: usize, len: usize) -> Option<usize> {
     if start == 0 || start.checked_add(len)? > buf.len() {
         return None;
+    }
+    if start == 1 && len <= SINGLE_BLOCK {
+        return cobs_encode_single_block(buf, len);
     }
     let mut code_at = 0;
     let mut code = 1u8;
@@ -159,6 +225,57 @@ fn cobs_encode_in_place(buf: &mut [u8], start: usize, len: usize) -> Option<usiz
     *buf.get_mut(code_at)? = code;
     Some(write)
 }
+
+/// The most data bytes that COBS encodes without a full block (254 non-zero bytes in a
+/// row), whatever the bytes: then each block ends at a zero or at the end of the data.
+const SINGLE_BLOCK: usize = 253;
+
+/// [`cobs_encode_in_place`] for data `buf[1..=len]` of at most [`SINGLE_BLOCK`] bytes.
+/// COBS moves the non-zero bytes one place forward, which is where they already are: it
+/// only remains to turn each zero into the code of the block after it, the code of the
+/// first going in front, at `buf[0]`. No byte moves.
+fn cobs_encode_single_block(buf: &mut [u8], len: usize) -> Option<usize> {
+    let frame = buf.get_mut(..=len)?;
+    // Under a full block every code (one more than its block's data bytes) fits a byte.
+    let mut code_at = 0;
+    for at in 1..frame.len() {
+        if frame.get(at) == Some(&0) {
+            *frame.get_mut(code_at)? = (at - code_at) as u8;
+            code_at = at;
+        }
+    }
+    *frame.get_mut(code_at)? = (frame.len() - code_at) as u8;
+    Some(len + 1)
+}
+
+/// The data of the COBS-encoded `frame` (no zero in it), decoded in place; `None` if it is
+/// not valid COBS. What cobs's `decode_in_place` accepts and gives, wherever it leaves it.
+pub(crate) fn cobs_decode_in_place(frame: &mut [u8]) -> Option<&[u8]> {
+    if frame.len() > SHORT_FRAME {
+        let len = cobs::decode_in_place(frame).ok()?;
+        return frame.get(..len);
+    }
+    // A short frame has no full block (its code 0xFF would overrun the frame): each code
+    // but the first stands where its zero goes, and the data is already one byte in.
+    let end = frame.len();
+    let mut code_at = 0;
+    while let Some(code) = frame.get_mut(code_at) {
+        // A code counts itself and its block's data; 0 (never in a frame) acts as 1, as
+        // cobs reads it.
+        let block = usize::from(*code).max(1);
+        if code_at > 0 {
+            *code = 0;
+        }
+        if block > 1 && code_at + block > end {
+            return None;
+        }
+        code_at += block;
+    }
+    frame.get(1..)
+}
+
+/// The longest encoded frame [`cobs_decode_in_place`] decodes without moving its bytes.
+const SHORT_FRAME: usize = 254;
 
 /// Why a received frame was dropped. Each kind has its counter in [`Counters`].
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -351,9 +468,11 @@ impl<const N: usize> Decoder<N> {
             if was_discarding || len == 0 {
                 continue;
             }
-            let result = self.decode_frame(len);
-            self.counters.count(&result);
-            return Some(result);
+            let outcome = self.decode_frame(len);
+            if let Some(result) = &outcome {
+                self.counters.count(result);
+            }
+            return outcome;
         }
     }
 
@@ -380,19 +499,26 @@ impl<const N: usize> Decoder<N> {
 
     // Out of line: postcard's temporaries for the largest requests then live only while a
     // frame decodes, not under the handler the frame goes to.
+    // In the Option that `next_frame` returns: the message is then written once, in the
+    // caller's slot, not built in a Result and copied into an Option (a request is up to
+    // 236 bytes).
     #[inline(never)]
-    fn decode_frame<M: DeserializeOwned>(&mut self, len: usize) -> Result<M, FrameError> {
+    fn decode_frame<M: DeserializeOwned>(&mut self, len: usize) -> Option<Result<M, FrameError>> {
+        Some(self.decode_message(len))
+    }
+
+    #[inline(always)]
+    fn decode_message<M: DeserializeOwned>(&mut self, len: usize) -> Result<M, FrameError> {
         let encoded = self
             .buf
             .get_mut(..len)
             .ok_or(FrameError::Oversize { limit: N })?;
-        let decoded_len = cobs::decode_in_place(encoded).map_err(|_| FrameError::Cobs { len })?;
-        let decoded = encoded.get(..decoded_len).ok_or(FrameError::Cobs { len })?;
+        let decoded = cobs_decode_in_place(encoded).ok_or(FrameError::Cobs { len })?;
         let (payload, crc_bytes) =
             decoded
                 .split_last_chunk::<CRC_LEN>()
                 .ok_or(FrameError::TooShort {
-                    len: decoded_len,
+                    len: decoded.len(),
                     min: CRC_LEN,
                 })?;
         let received = u32::from_le_bytes(*crc_bytes);

@@ -974,6 +974,36 @@ proptest! {
     }
 
     #[test]
+    fn frames_decode_in_place_as_the_cobs_crate_decodes_them(
+        noise in proptest::collection::vec(1u8..=255, 1..300),
+        small_codes in proptest::collection::vec(1u8..=4, 1..12),
+        codes in proptest::collection::vec(prop_oneof![Just(0xFFu8), Just(1), Just(2), 1u8..=0xFF], 1..4),
+        payload in payload_bytes(),
+        cut in any::<proptest::sample::Index>(),
+    ) {
+        // Well-formed blocks of any code, full ones (0xFF) among them, cut anywhere.
+        let blocks: Vec<u8> = codes
+            .iter()
+            .flat_map(|&c| core::iter::once(c).chain(core::iter::repeat_n(0x5A, usize::from(c) - 1)))
+            .collect();
+        let blocks_cut = blocks[..cut.index(blocks.len()) + 1].to_vec();
+        // Arbitrary bytes without a zero (mostly invalid COBS, some of it valid; with small
+        // codes, chains that end on the last byte or one past it), the encodings of
+        // arbitrary payloads, short and long, and those encodings cut short.
+        let mut encoded = vec![0u8; cobs::max_encoding_length(payload.len())];
+        let n = cobs::encode(&payload, &mut encoded);
+        encoded.truncate(n);
+        let keep = if n == 0 { 0 } else { cut.index(n) + 1 };
+        let truncated = encoded[..keep].to_vec();
+        for frame in [noise, small_codes, blocks, blocks_cut, encoded, truncated] {
+            let mut ours = frame.clone();
+            let mut theirs = frame.clone();
+            let expected = cobs::decode_in_place(&mut theirs).ok().map(|len| theirs[..len].to_vec());
+            prop_assert_eq!(frame::cobs_decode_in_place(&mut ours).map(<[u8]>::to_vec), expected);
+        }
+    }
+
+    #[test]
     fn next_frame_yields_what_push_calls_back(
         picks in proptest::collection::vec((0usize..13, any::<bool>()), 1..12),
         cut in 1usize..40,

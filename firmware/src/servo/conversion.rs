@@ -4,10 +4,24 @@ use super::calibration::{check_channel, check_holding, check_pulses, check_range
 use super::*;
 
 /// Clamps a pulse (us, not NaN) into `[min, max]` and rounds it to the nearest microsecond.
-fn clamp_round(us: f32, min: u16, max: u16) -> u16 {
-    let c = us.max(f32::from(min)).min(f32::from(max));
-    // `c` lies between two whole numbers that fit u16, so rounding stays inside.
-    libm::roundf(c) as u16
+pub(super) fn clamp_round(us: f32, min: u16, max: u16) -> u16 {
+    // Comparisons rather than `max` / `min` and `roundf`: library calls on an FPU core,
+    // for what here is a compare and a convert. A NaN goes to `min`, as `max` sends it.
+    let (lo, hi) = (f32::from(min), f32::from(max));
+    let c = if us >= lo {
+        if us <= hi { us } else { hi }
+    } else {
+        lo
+    };
+    // Truncated, then up when the fraction (exact: `c` and its whole part are close) is a
+    // half or more: `roundf` for `c >= 0`. Not `(c + 0.5) as u16`, which takes 0.49999997
+    // up to 1. No overflow: a fraction means `c < max`.
+    let whole = c as u16;
+    if c - f32::from(whole) >= 0.5 {
+        whole + 1
+    } else {
+        whole
+    }
 }
 
 /// 2^16: the scale of the fixed-point path's microseconds.

@@ -583,6 +583,59 @@ fn joint_channel() -> impl Strategy<Value = JointChannel> {
         )
 }
 
+/// The pulse `roundf` gives after clamping with `max` / `min`: the reference for the
+/// comparisons and truncation the encoder uses instead.
+fn clamp_round_by_libm(us: f32, min: u16, max: u16) -> u16 {
+    libm::roundf(us.max(f32::from(min)).min(f32::from(max))) as u16
+}
+
+#[test]
+fn clamped_pulses_round_halves_up_as_roundf_does() {
+    // Just under a half (0.49999997 + 0.5 rounds to 1.0 in f32), halves, the ends of the
+    // u16 range, and what is not a number.
+    let below_half = f32::from_bits(0.5f32.to_bits() - 1);
+    for us in [
+        below_half,
+        0.5,
+        1.5,
+        2.5,
+        1499.5,
+        1499.4999,
+        f32::from_bits(1500.5f32.to_bits() - 1),
+        65534.5,
+        65535.0,
+        -0.4,
+        -0.0,
+        f32::NAN,
+        f32::INFINITY,
+        f32::NEG_INFINITY,
+    ] {
+        for (min, max) in [(0, u16::MAX), (500, 2500), (1500, 1500)] {
+            assert_eq!(
+                conversion::clamp_round(us, min, max),
+                clamp_round_by_libm(us, min, max),
+                "{us} in {min}..={max}"
+            );
+        }
+    }
+}
+
+proptest! {
+    #[test]
+    fn clamped_pulses_are_those_of_roundf(
+        us in proptest::num::f32::ANY,
+        a in any::<u16>(),
+        b in any::<u16>(),
+        near in (0u16..=u16::MAX, -1.0f32..1.0),
+    ) {
+        let (min, max) = (a.min(b), a.max(b));
+        let near = f32::from(near.0) + near.1;
+        for x in [us, near] {
+            prop_assert_eq!(conversion::clamp_round(x, min, max), clamp_round_by_libm(x, min, max));
+        }
+    }
+}
+
 proptest! {
     #[test]
     fn no_input_leaves_a_validated_channels_range(

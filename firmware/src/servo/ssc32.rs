@@ -260,33 +260,30 @@ impl Command<'_> {
     /// The number of bytes the command takes on the wire (its `\r` included).
     pub fn encoded_len(&self) -> Result<usize, EncodeError> {
         self.check()?;
+        Ok(self.counted())
+    }
+
+    /// [`Command::encoded_len`] of a checked command.
+    fn counted(&self) -> usize {
         let mut c = Counter(0);
         self.write(&mut c);
-        Ok(c.0)
+        c.0
     }
 
     /// Writes the command at the start of `out` and returns its length; on error nothing
     /// of `out` is changed.
     pub fn encode(&self, out: &mut [u8]) -> Result<usize, EncodeError> {
-        if out.len() >= self.max_len() {
-            // Room for the longest form of the command: one pass, no counting first.
-            self.check()?;
-            let mut s = SliceSink {
-                buf: out,
-                at: 0,
-                overflow: false,
-            };
-            self.write(&mut s);
-            if !s.overflow {
-                return Ok(s.at);
+        self.check()?;
+        // Counted first only when the longest form of the command might not fit: one
+        // writing pass either way, so the writer is compiled once, into this function.
+        if out.len() < self.max_len() {
+            let needed = self.counted();
+            if needed > out.len() {
+                return Err(EncodeError::BufferFull {
+                    needed,
+                    capacity: out.len(),
+                });
             }
-        }
-        let needed = self.encoded_len()?;
-        if needed > out.len() {
-            return Err(EncodeError::BufferFull {
-                needed,
-                capacity: out.len(),
-            });
         }
         let mut s = SliceSink {
             buf: out,
@@ -297,7 +294,7 @@ impl Command<'_> {
         if s.overflow {
             // Unreachable after the length check; reported rather than assumed.
             return Err(EncodeError::BufferFull {
-                needed,
+                needed: self.counted(),
                 capacity: s.buf.len(),
             });
         }

@@ -323,6 +323,21 @@ pub fn solve<T: Real>(
         .quotient(from_f64::<T>(2.0) * a2 * a3)
         .clamp(-T::one(), T::one());
     let c3_abs = sqrt(T::one() - s3 * s3);
+    // What depends on the elbow alone, computed once for both bases: q3, and the angle
+    // the forearm makes with the shoulder-to-wrist line. Elbow straight: up and down
+    // coincide, and one is kept.
+    let elbows = [Elbow::Up, Elbow::Down].map(|elbow| {
+        let c3 = match elbow {
+            Elbow::Up => c3_abs,
+            Elbow::Down => -c3_abs,
+        };
+        (elbow, atan2(s3, c3), atan2(a3 * c3, a2 - a3 * s3))
+    });
+    let elbows = if c3_abs.is_zero() {
+        &elbows[..1]
+    } else {
+        &elbows[..]
+    };
     let mut branches: Vec<Branch<T>, 4> = Vec::new();
     for base in [Base::Front, Base::Back] {
         let (q1, sign) = match base {
@@ -338,13 +353,9 @@ pub fn solve<T: Real>(
         let basis = euler_rotation(sq1, cq1, -s234, c234, T::zero(), T::one());
         let m = basis.transpose() * r;
         let q5 = atan2(m[(1, 0)], m[(0, 0)]);
-        for elbow in [Elbow::Up, Elbow::Down] {
-            let c3 = match elbow {
-                Elbow::Up => c3_abs,
-                Elbow::Down => -c3_abs,
-            };
-            let q3 = atan2(s3, c3);
-            let q2 = atan2(rad, h) - atan2(a3 * c3, a2 - a3 * s3);
+        let to_wrist = atan2(rad, h);
+        for &(elbow, q3, forearm) in elbows {
+            let q2 = to_wrist - forearm;
             let q4 = q234 - q2 - q3;
             let q = Joints::from_fn(|i, _| match i {
                 0 => q1,
@@ -361,10 +372,6 @@ pub fn solve<T: Real>(
                 base,
                 violation,
             });
-            if c3_abs.is_zero() {
-                // Elbow straight: up and down coincide.
-                break;
-            }
         }
     }
     debug_assert!(branches.len() <= 4 && JOINTS == 5);

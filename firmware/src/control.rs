@@ -161,6 +161,9 @@ pub struct Tracker<T: Real> {
     /// The IK branches of the last Cartesian target: the next period starts at that pose,
     /// and the feed-forward tracker needs its joints again (nearest to a new reference).
     ik_cache: Option<IkCache<T>>,
+    /// The reference the last period's target was computed from, with its motion time:
+    /// the next period starts at that time and needs it again.
+    next_reference: Option<(T, Sample<T>)>,
 }
 
 /// A pose, the IK tolerances it was solved with and its solution branches (in an array,
@@ -222,6 +225,7 @@ impl<T: Real> Tracker<T> {
             q,
             ws: Workspace::new(),
             ik_cache: None,
+            next_reference: None,
         }
     }
 
@@ -297,7 +301,21 @@ impl<T: Real> Tracker<T> {
         motion.sample(t).map_err(ControlError::Trajectory)
     }
 
-    /// Computes and commits the command for the next period.
+    /// The reference at the tracker's motion time: the one the last period's target came
+    /// from when it is that time's (a period that failed after its target is not).
+    fn reference_now(&mut self, motion: &Motion<T>) -> Result<Sample<T>, ControlError> {
+        match self.next_reference.take() {
+            Some((tau, sample)) if same(tau, self.tau) => {
+                debug_assert_eq!(Ok(sample), self.reference(motion, tau), "another motion");
+                Ok(sample)
+            }
+            _ => self.reference(motion, self.tau),
+        }
+    }
+
+    /// Computes and commits the command for the next period. `motion` is the one this
+    /// tracker follows, the same every period: the tracker keeps its reference from one
+    /// period to the next.
     pub fn step(
         &mut self,
         robot: &Robot<T>,
@@ -305,7 +323,7 @@ impl<T: Real> Tracker<T> {
         config: &ControlConfig<T>,
     ) -> Result<Command<T>, ControlError> {
         let dt = config.period;
-        let now = self.reference(motion, self.tau)?;
+        let now = self.reference_now(motion)?;
         let step = motion.is_step();
         // 1. The nominal joint rate at the current motion time, and the conditioning.
         // The resolved-rate tracker linearises at the joints commanded so far: their
@@ -417,6 +435,10 @@ impl<T: Real> Tracker<T> {
         tau: T,
     ) -> Result<Joints<T>, ControlError> {
         let next = self.reference(motion, tau)?;
+        // A joint sample costs less to compute again than to keep.
+        if matches!(next, Sample::Cartesian(_)) {
+            self.next_reference = Some((tau, next));
+        }
         match (&next, self.kind) {
             (Sample::Joint(j), _) => Ok(j.q),
             (Sample::Cartesian(_), TrackerKind::FeedForward) => self
@@ -578,6 +600,46 @@ mod tests {
             ControlConfig::<T>::new(from_f64(0.02)).ik
         })
         .unwrap()
+    }
+
+    /// Steps a tracker through `spec` twice, once with its kept reference dropped before
+    /// every step: every command must be the same, bit for bit.
+    fn kept_reference_changes_nothing<T: Real>(
+        spec: &crate::motion::MotionSpec,
+        kind: TrackerKind<T>,
+    ) -> usize {
+        let r = Robot::<T>::lynx();
+        let m = Motion::new(spec, &r, &Joints::zeros()).unwrap();
+        let cfg = ControlConfig::new(from_f64(0.02));
+        let start = joints_of_now(&r, &m);
+        let mut kept = Tracker::new(kind, start);
+        let mut fresh = Tracker::new(kind, start);
+        let mut steps = 0;
+        for _ in 0..1000 {
+            let a = kept.step(&r, &m, &cfg).unwrap();
+            fresh.next_reference = None;
+            let b = fresh.step(&r, &m, &cfg).unwrap();
+            assert_eq!(std::format!("{a:?}"), std::format!("{b:?}"));
+            steps += 1;
+            if a.done {
+                break;
+            }
+        }
+        steps
+    }
+
+    #[test]
+    fn the_kept_reference_changes_no_command() {
+        fn both_kinds<T: Real>(spec: &crate::motion::MotionSpec) {
+            for kind in [TrackerKind::FeedForward, resolved::<T>()] {
+                assert!(kept_reference_changes_nothing::<T>(spec, kind) > 40);
+            }
+        }
+        for spec in [seed_line(0.0762), seed_circle(0.0762)] {
+            both_kinds::<f64>(&spec);
+            both_kinds::<f32>(&spec);
+            both_kinds::<Fixed>(&spec);
+        }
     }
 
     #[test]

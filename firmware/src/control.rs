@@ -368,9 +368,13 @@ impl<T: Real> Tracker<T> {
         if !step {
             let mut ratio = T::one();
             for i in 0..JOINTS {
-                let r = (q_next[i] - self.q[i])
-                    .abs()
-                    .quotient(robot.max_speed[i] * dt);
+                let (step, limit) = ((q_next[i] - self.q[i]).abs(), robot.max_speed[i] * dt);
+                // Within the limit the ratio is at most 1 (a quotient is within 0.6 of a unit
+                // in the last place): no division to find that out.
+                if step <= limit {
+                    continue;
+                }
+                let r = step.quotient(limit);
                 if r > ratio {
                     ratio = r;
                 }
@@ -401,7 +405,9 @@ impl<T: Real> Tracker<T> {
         let qdot = if step {
             robot.max_speed
         } else {
-            (q_next - self.q).map(|x| x.quotient(dt))
+            let mut rate = q_next - self.q;
+            T::divide_all(rate.as_mut_slice(), dt);
+            rate
         };
         self.q = q_next;
         self.tau = tau_next;

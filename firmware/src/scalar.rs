@@ -143,6 +143,16 @@ pub trait Real: RealField + Copy {
         self / d
     }
 
+    /// Divides each of `values` by `d` in place, the same bits as
+    /// [`quotient`](Real::quotient); fixed point takes the divisor's reciprocal once
+    /// ([`fixed::Divisor`]).
+    #[inline]
+    fn divide_all(values: &mut [Self], d: Self) {
+        for x in values {
+            *x = x.quotient(d);
+        }
+    }
+
     /// The sum of the products of `pairs`: a dot product. In floating point the products
     /// are added in order, starting from the first (zero for none); fixed point sums them
     /// exactly and rounds once ([`fixed::sum_of_products`]).
@@ -332,6 +342,15 @@ where
     #[inline]
     fn quotient(self, d: Self) -> Self {
         Self::from_bits(fixed::quotient::<Self>(self.to_bits(), d.to_bits()))
+    }
+
+    /// One reciprocal for all ([`fixed::Divisor`]).
+    #[inline]
+    fn divide_all(values: &mut [Self], d: Self) {
+        let d = fixed::Divisor::new::<Self>(d.to_bits());
+        for x in values {
+            *x = Self::from_bits(d.divide(x.to_bits()));
+        }
     }
 
     /// Exact sum, rounded once to nearest and saturated ([`fixed::sum_of_products`]).
@@ -527,6 +546,10 @@ pub fn hypot<T: Real>(a: T, b: T) -> T {
 /// Wraps an angle into (-pi, pi] in constant time (one floor, no loop), for any finite input.
 pub fn wrap_angle<T: Real>(a: T) -> T {
     let pi = T::pi();
+    // Most angles are in range already (the division costs a reciprocal in fixed point).
+    if a > -pi && a <= pi {
+        return a;
+    }
     let two_pi = T::two_pi();
     let turns = (a + pi).quotient(two_pi).floor();
     let w = a - turns * two_pi;
@@ -657,5 +680,66 @@ mod tests {
         }
         let f: Fixed = wrap_angle(from_f64(628.0));
         assert!((to_f64(f) - (628.0f64 - 100.0 * core::f64::consts::TAU)).abs() < 2e-3);
+    }
+
+    /// Angles in (-pi, pi] come back as they are; others land there, whole turns away.
+    fn wraps_by_whole_turns<T: Real>(ulp: f64, turn_error: f64) {
+        let pi = T::pi();
+        let step = T::from_subset(&ulp);
+        for a in [
+            pi,
+            pi - step,
+            -pi + step,
+            T::zero(),
+            from_f64(0.3),
+            from_f64(-3.0),
+        ] {
+            assert_eq!(wrap_angle(a), a, "{a}");
+        }
+        for a in [
+            -pi,
+            -pi - step,
+            pi + step,
+            from_f64(4.0),
+            from_f64(-7.5),
+            from_f64(20.0),
+        ] {
+            let w = wrap_angle(a);
+            assert!(w > -pi && w <= pi, "{a} -> {w}");
+            let turns = (to_f64(a) - to_f64(w)) / core::f64::consts::TAU;
+            assert!((turns - turns.round()).abs() < turn_error, "{a} -> {w}");
+        }
+    }
+
+    #[test]
+    fn quotients_by_one_divisor_are_the_quotients_bit_for_bit() {
+        let mut seed = 5u64;
+        for _ in 0..20_000 {
+            let mut next = || {
+                seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1);
+                (seed >> 32) as i32 >> (seed % 24)
+            };
+            let d = Fixed::from_bits(next());
+            let n: [Fixed; 5] = core::array::from_fn(|_| Fixed::from_bits(next()));
+            let mut q = n;
+            Fixed::divide_all(&mut q, d);
+            assert_eq!(q, n.map(|x| x.quotient(d)), "{d}");
+            let (nf, df) = (n.map(to_f32), to_f32(d));
+            let mut qf = nf;
+            f32::divide_all(&mut qf, df);
+            assert_eq!(qf.map(f32::to_bits), nf.map(|x| (x / df).to_bits()));
+        }
+        let zero = Fixed::from_bits(0);
+        let n = [1, -1, 0].map(Fixed::from_bits);
+        let mut q = n;
+        Fixed::divide_all(&mut q, zero);
+        assert_eq!(q, n.map(|x| x.quotient(zero)));
+    }
+
+    #[test]
+    fn wrap_angle_keeps_angles_in_range_and_moves_others_by_whole_turns() {
+        wraps_by_whole_turns::<f64>(1e-15, 1e-12);
+        wraps_by_whole_turns::<f32>(5e-7, 1e-6);
+        wraps_by_whole_turns::<Fixed>(1.0 / f64::from(1u32 << 21), 1e-5);
     }
 }

@@ -376,24 +376,55 @@ pub fn reciprocal<T: FracBits>(x: i32) -> i32 {
 // Not inlined: inlined copies grew the M0 image by 2.8 KB, for 1.4 % of its Cartesian tick.
 #[inline(never)]
 pub fn quotient<T: FracBits>(n: i32, d: i32) -> i32 {
-    let a = d.unsigned_abs();
-    if a == 0 {
-        return match n {
-            0 => 0,
-            n if n > 0 => i32::MAX,
-            _ => i32::MIN,
-        };
+    Divisor::new::<T>(d).divide(n)
+}
+
+/// A divisor of [`quotient`] with its reciprocal taken: one reciprocal for the quotients
+/// of several numerators by it, each the same bits as [`quotient`]'s.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Divisor {
+    /// 2^60 / E in Q30, where |d| = E 2^-s (above 2^29); 0 for d = 0.
+    y: i32,
+    /// 60 - FRAC - s: at least 2 for every supported format.
+    shift: u32,
+    negative: bool,
+}
+
+impl Divisor {
+    /// The divisor `d` (the bits of a number with `T::FRAC` fractional bits).
+    pub fn new<T: FracBits>(d: i32) -> Self {
+        let a = d.unsigned_abs();
+        if a == 0 {
+            return Divisor {
+                y: 0,
+                shift: 0,
+                negative: false,
+            };
+        }
+        let (e, s) = normalised(a);
+        Divisor {
+            y: recip_q30(e),
+            shift: (60 - T::FRAC as i32 - s) as u32,
+            negative: d < 0,
+        }
     }
-    let (e, s) = normalised(a);
-    // n 2^FRAC / |d| = n y 2^(FRAC + s - 60), y = 2^60 / e in Q30; the shift is at least
-    // 60 - 28 - 30 = 2 for every supported format.
-    // Rounded as (x + 2^(k-1)) >> k, written (x >> (k-1) + 1) >> 1: the same bits with one
-    // variable 64-bit shift (a call on the M0) instead of two.
-    let y = recip_q30(e);
-    let shift = (60 - T::FRAC as i32 - s) as u32;
-    let magnitude = ((widening_mul(n, y) >> (shift - 1)) + 1) >> 1;
-    let q = if d < 0 { -magnitude } else { magnitude };
-    saturate(q)
+
+    /// n / d, rounded to nearest and saturated (0 / 0 is 0, n / 0 the largest magnitude of
+    /// n's sign).
+    pub fn divide(&self, n: i32) -> i32 {
+        if self.y == 0 {
+            return match n {
+                0 => 0,
+                n if n > 0 => i32::MAX,
+                _ => i32::MIN,
+            };
+        }
+        // n 2^FRAC / |d| = n y 2^(FRAC + s - 60). Rounded as (x + 2^(k-1)) >> k, written
+        // (x >> (k-1) + 1) >> 1: the same bits with one variable 64-bit shift (a call on
+        // the M0) instead of two.
+        let magnitude = ((widening_mul(n, self.y) >> (self.shift - 1)) + 1) >> 1;
+        saturate(if self.negative { -magnitude } else { magnitude })
+    }
 }
 
 /// `us` microseconds in seconds, as the bits of a number with `T::FRAC` fractional bits,

@@ -22,7 +22,7 @@
 use core::fmt;
 
 use heapless::Vec;
-use nalgebra::Vector3;
+use nalgebra::{Matrix3, Vector3};
 
 use crate::fk::{Pose, euler_rotation};
 use crate::robot::{JOINTS, Joints, Robot};
@@ -254,7 +254,7 @@ pub fn solve<T: Real>(
         }
     }
     let r = &pose.rotation;
-    let deviation = (r.transpose() * r - nalgebra::Matrix3::identity()).amax();
+    let deviation = orthonormality_deviation(r);
     if deviation > config.rotation_tolerance {
         return Err(IkError::NotARotation {
             deviation: to_f32(deviation),
@@ -351,8 +351,11 @@ pub fn solve<T: Real>(
         let (s234, c234) = q234.sincos();
         let (sq1, cq1) = q1.sincos();
         let basis = euler_rotation(sq1, cq1, -s234, c234, T::zero(), T::one());
-        let m = basis.transpose() * r;
-        let q5 = atan2(m[(1, 0)], m[(0, 0)]);
+        // The roll is that of the target's first axis in the basis' first two: two entries
+        // of basis^T r, not all nine.
+        let roll_x = column_dot(&basis, 0, r, 0);
+        let roll_y = column_dot(&basis, 1, r, 0);
+        let q5 = atan2(roll_y, roll_x);
         let to_wrist = atan2(rad, h);
         for &(elbow, q3, forearm) in elbows {
             let q2 = to_wrist - forearm;
@@ -376,6 +379,28 @@ pub fn solve<T: Real>(
     }
     debug_assert!(branches.len() <= 4 && JOINTS == 5);
     Ok(Solutions { branches })
+}
+
+/// Column `i` of `a` dotted with column `j` of `b`: entry (i, j) of a^T b.
+fn column_dot<T: Real>(a: &Matrix3<T>, i: usize, b: &Matrix3<T>, j: usize) -> T {
+    T::sum_of_products(a.column(i).iter().copied().zip(b.column(j).iter().copied()))
+}
+
+/// The largest entry of r^T r - I in magnitude, from its six distinct entries (r^T r is
+/// symmetric). Finite entries whose products overflow give an infinite diagonal entry
+/// (a sum of squares, each at least as large as any product in its column's dots), so a
+/// NaN off the diagonal, which no comparison picks, never hides one.
+fn orthonormality_deviation<T: Real>(r: &Matrix3<T>) -> T {
+    let mut worst = T::zero();
+    for i in 0..3 {
+        for j in i..3 {
+            let e = (column_dot(r, i, r, j) - if i == j { T::one() } else { T::zero() }).abs();
+            if e > worst {
+                worst = e;
+            }
+        }
+    }
+    worst
 }
 
 #[cfg(test)]
@@ -486,6 +511,25 @@ mod tests {
         assert!(matches!(
             solve(&r, &pose, &IkConfig::default()),
             Err(IkError::NotARotation { .. })
+        ));
+        // Unit columns that are not orthogonal: only the off-diagonal entries tell.
+        let mut pose = tool_pose(&r, &Joints::zeros());
+        let sheared = (pose.rotation.column(2) + pose.rotation.column(0) * 0.1).normalize();
+        pose.rotation.set_column(2, &sheared);
+        assert!(matches!(
+            solve(&r, &pose, &IkConfig::default()),
+            Err(IkError::NotARotation { deviation, .. }) if (deviation - 0.0995).abs() < 1e-3
+        ));
+        // Finite entries whose products overflow (to infinity, and inf - inf off the
+        // diagonal) are refused too.
+        let mut pose = tool_pose(&r, &Joints::zeros());
+        pose.rotation
+            .set_column(0, &Vector3::new(1e200, -1e200, 0.0));
+        pose.rotation
+            .set_column(1, &Vector3::new(1e200, 1e200, 0.0));
+        assert!(matches!(
+            solve(&r, &pose, &IkConfig::default()),
+            Err(IkError::NotARotation { deviation, .. }) if deviation.is_infinite()
         ));
         let mut pose = tool_pose(&r, &Joints::zeros());
         pose.translation[0] = 1e30;

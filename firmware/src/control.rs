@@ -27,12 +27,12 @@ use nalgebra::Vector3;
 
 use crate::fk::{Pose, Trig, tool_pose_from_trig};
 use crate::ik::{Branch, IkConfig, IkError, Solutions, solve as ik_solve};
-use crate::jacobian::{Jacobian, Twist, jacobian_from_trig};
+use crate::jacobian::{Twist, jacobian_from_trig};
 use crate::orientation::rotation_error;
 use crate::robot::{JOINTS, Joints, Robot};
 use crate::scalar::{Real, from_f64, is_finite};
 use crate::trajectory::{CartesianSample, Motion, Sample, Trajectory, TrajectoryError};
-use crate::twist::{Quality, SolveError, SolverConfig, Workspace, solve};
+use crate::twist::{Quality, Solution, SolveError, SolverConfig, Workspace, solve, solve_each};
 
 /// Which tracker turns the reference into joint commands.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -173,6 +173,15 @@ struct IkCache<T: Real> {
     pose: Pose<T>,
     config: IkConfig<T>,
     branches: [Option<Branch<T>>; 4],
+}
+
+/// The resolved-rate tracker's rate law at the start of a period, by linearity of the
+/// solve: `nominal` for the reference's twist over one period of motion time, `correction`
+/// for the pose error times the gains.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Predictor<T: Real> {
+    nominal: Joints<T>,
+    correction: Joints<T>,
 }
 
 /// The same number, down to the sign of zero (NaN is never the same).
@@ -326,25 +335,29 @@ impl<T: Real> Tracker<T> {
         let now = self.reference_now(motion)?;
         let step = motion.is_step();
         // 1. The nominal joint rate at the current motion time, and the conditioning.
-        // The resolved-rate tracker linearises at the joints commanded so far: their
-        // trigonometry and Jacobian serve its predictor too.
-        let mut at_q = None;
-        let (qdot_nominal, sigma, quality) = match &now {
-            Sample::Joint(j) => (j.qdot, T::zero(), None),
-            Sample::Cartesian(c) => {
-                let q_ref = match self.kind {
-                    TrackerKind::FeedForward => self
-                        .joints_of(robot, &now, &config.ik)
-                        .map_err(ControlError::Ik)?,
-                    TrackerKind::ResolvedRate { .. } => self.q,
-                };
-                let trig = Trig::new(&q_ref);
-                let j = jacobian_from_trig(robot, &trig);
+        // The resolved-rate tracker linearises at the joints commanded so far, and solves
+        // its predictor's correction there in the same solve.
+        let mut predictor = None;
+        let (qdot_nominal, sigma, quality) = match (&now, self.kind) {
+            (Sample::Joint(j), _) => (j.qdot, T::zero(), None),
+            (Sample::Cartesian(c), TrackerKind::FeedForward) => {
+                let q_ref = self
+                    .joints_of(robot, &now, &config.ik)
+                    .map_err(ControlError::Ik)?;
+                let j = jacobian_from_trig(robot, &Trig::new(&q_ref));
                 let s = solve(&j, &twist_of(c), &config.solver, &mut self.ws)
                     .map_err(ControlError::Solve)?;
-                if matches!(self.kind, TrackerKind::ResolvedRate { .. }) {
-                    at_q = Some((trig, j));
-                }
+                (s.qdot, s.sigma_min, Some(s.quality))
+            }
+            (
+                Sample::Cartesian(c),
+                TrackerKind::ResolvedRate {
+                    k_position,
+                    k_orientation,
+                },
+            ) => {
+                let (p, s) = self.predictor(robot, c, config, (k_position, k_orientation))?;
+                predictor = Some(p);
                 (s.qdot, s.sigma_min, Some(s.quality))
             }
         };
@@ -363,7 +376,7 @@ impl<T: Real> Tracker<T> {
         }
         let mut tau_next = (self.tau + scale * dt).min(motion.duration());
         // 3. The joint target at the end of the period.
-        let mut q_next = self.target(robot, motion, config, &now, at_q.as_ref(), tau_next)?;
+        let mut q_next = self.target(robot, motion, config, &now, predictor.as_ref(), tau_next)?;
         // 4. Speed guard on what is actually commanded (the nominal rate is a linearisation).
         if !step {
             let mut ratio = T::one();
@@ -382,7 +395,8 @@ impl<T: Real> Tracker<T> {
             if ratio > T::one() {
                 tau_next = self.tau + (tau_next - self.tau).quotient(ratio);
                 scale = scale.quotient(ratio);
-                let retry = self.target(robot, motion, config, &now, at_q.as_ref(), tau_next)?;
+                let retry =
+                    self.target(robot, motion, config, &now, predictor.as_ref(), tau_next)?;
                 // Whatever is left over is cut off: the limit is never exceeded.
                 q_next = Joints::from_fn(|i, _| {
                     let lim = robot.max_speed[i] * dt;
@@ -429,15 +443,54 @@ impl<T: Real> Tracker<T> {
         })
     }
 
+    /// The resolved-rate predictor at the joints commanded so far, for the reference `c`
+    /// at the tracker's time, and the solve of the reference's own twist there. One solve
+    /// for both requests: the twist, and the pose error times the gains.
+    fn predictor(
+        &mut self,
+        robot: &Robot<T>,
+        c: &CartesianSample<T>,
+        config: &ControlConfig<T>,
+        (k_position, k_orientation): (T, T),
+    ) -> Result<(Predictor<T>, Solution<T>), ControlError> {
+        let trig = Trig::new(&self.q);
+        let j = jacobian_from_trig(robot, &trig);
+        let at = tool_pose_from_trig(robot, &trig);
+        let target = Pose {
+            rotation: c.rotation,
+            translation: c.position,
+        };
+        let (ep, eo) = pose_error(&target, &at);
+        let correction = Twist::from_fn(|r, _| {
+            if r < 3 {
+                ep[r] * k_position
+            } else {
+                eo[r - 3] * k_orientation
+            }
+        });
+        let [nominal, corrected] = solve_each(
+            &j,
+            [&twist_of(c), &correction],
+            &config.solver,
+            &mut self.ws,
+        )
+        .map_err(ControlError::Solve)?;
+        let p = Predictor {
+            nominal: nominal.qdot,
+            correction: corrected.qdot,
+        };
+        Ok((p, nominal))
+    }
+
     /// The joints at motion time `tau`, from `now`, the reference at the tracker's time,
-    /// and `at_q`, the trigonometry and Jacobian at the joints commanded so far if known.
+    /// and the resolved-rate predictor there, if known.
     fn target(
         &mut self,
         robot: &Robot<T>,
         motion: &Motion<T>,
         config: &ControlConfig<T>,
         now: &Sample<T>,
-        at_q: Option<&(Trig<T>, Jacobian<T>)>,
+        predictor: Option<&Predictor<T>>,
         tau: T,
     ) -> Result<Joints<T>, ControlError> {
         let next = self.reference(motion, tau)?;
@@ -461,36 +514,18 @@ impl<T: Real> Tracker<T> {
                 let Sample::Cartesian(c0) = now else {
                     return Ok(self.q);
                 };
-                let computed;
-                let (trig, j) = match at_q {
-                    Some((t, j)) => (t, j),
+                let p = match predictor {
+                    Some(p) => *p,
                     None => {
-                        let t = Trig::new(&self.q);
-                        computed = (t, jacobian_from_trig(robot, &t));
-                        (&computed.0, &computed.1)
+                        self.predictor(robot, c0, config, (k_position, k_orientation))?
+                            .0
                     }
                 };
-                let at = tool_pose_from_trig(robot, trig);
-                let (ep, eo) = pose_error(
-                    &Pose {
-                        rotation: c0.rotation,
-                        translation: c0.position,
-                    },
-                    &at,
-                );
                 // The feed-forward twist over the motion time actually advanced (shorter than
-                // scale * dt at the motion's end).
+                // scale * dt at the motion's end): the solve is linear in the request.
                 let advance = (tau - self.tau).quotient(config.period);
-                let xi = twist_of(c0) * advance
-                    + Twist::from_fn(|r, _| {
-                        if r < 3 {
-                            ep[r] * k_position
-                        } else {
-                            eo[r - 3] * k_orientation
-                        }
-                    });
-                let s = solve(j, &xi, &config.solver, &mut self.ws).map_err(ControlError::Solve)?;
-                let mut q = self.q + s.qdot * config.period;
+                let rate = p.nominal * advance + p.correction;
+                let mut q = self.q + rate * config.period;
                 // Corrector: Newton steps on the pose error at the end of the period.
                 let target = Pose {
                     rotation: c.rotation,
@@ -751,8 +786,12 @@ mod tests {
 
     #[test]
     fn resolved_rate_commands_keep_their_bits() {
-        // Recorded before the predictor shared the step's trigonometry and Jacobian: the
-        // sharing reorders no arithmetic.
-        assert_eq!(resolved_rate_bits(), 0x0aa8_7e86_ad37_103a);
+        // Recorded when the predictor's rate became the sum of its two requests' solutions
+        // (the reference's twist scaled by the motion time advanced, and the gains' pose
+        // error) from the step's one solve, instead of the solution of their sum: the same
+        // rate up to rounding (a_combined_request_is_the_combination_of_its_parts_solutions).
+        // Before that, 0x0aa8_7e86_ad37_103a, kept through the sharing of the step's
+        // trigonometry and Jacobian, which reordered no arithmetic.
+        assert_eq!(resolved_rate_bits(), 0x3a3c_508f_726c_c1da);
     }
 }

@@ -283,37 +283,46 @@ fn sigma_and_damping<T: Real>(config: &SolverConfig<T>, sigma2: T) -> Result<(T,
 }
 
 /// The smallest singular value of the task (the square root of the normal matrix `a`'s
-/// smallest eigenvalue), the damping it calls for, and u = (a + lambda^2 I)^-1 rhs.
+/// smallest eigenvalue) and the damping it calls for; each of `rhs` becomes
+/// (a + lambda^2 I)^-1 rhs (one or more requests on the same task: one factorisation).
 ///
 /// In floating point, away from singularities (the control loop's usual case), one
 /// factorisation serves both: the inverse iteration runs on the factor of `a` itself, and
-/// the undamped solve rides along with it. The shifted matrix is factored where that
+/// the first undamped solve rides along with it. The shifted matrix is factored where that
 /// factor does not exist, and in fixed point (see [`wide_range`]); a second factorisation
 /// follows only when the damping is not zero.
 // Out of line: inlined for both sizes, its locals would add up in the caller's frame.
 #[inline(never)]
 fn conditioned_solve<T: Real, const N: usize>(
     a: &[[T; N]; N],
-    rhs: &[T; N],
+    rhs: &mut [[T; N]],
     config: &SolverConfig<T>,
     v: &mut [T; N],
-) -> Result<(T, T, [T; N]), SolveError> {
+) -> Result<(T, T), SolveError> {
+    let Some((first, more)) = rhs.split_first_mut() else {
+        return Ok((T::zero(), T::zero()));
+    };
     if wide_range::<T>()
         && let Some(f) = Ldl::new(a, T::zero())
-        && let Some((sigma2, u)) = f.smallest_eigenvalue_and_solve(config.iterations, v, rhs)
+        && let Some((sigma2, u)) = f.smallest_eigenvalue_and_solve(config.iterations, v, first)
     {
         let (sigma, lambda) = sigma_and_damping(config, sigma2)?;
         let lambda2 = lambda * lambda;
         if !(lambda2 > T::zero()) {
-            return Ok((sigma, lambda, u));
+            *first = u;
+            for r in more {
+                f.solve_mut(r);
+            }
+            return Ok((sigma, lambda));
         }
-        let mut u = *rhs;
-        Ldl::new(a, lambda2)
-            .ok_or(SolveError::Singular {
-                sigma_min: to_f32(sigma),
-            })?
-            .solve_mut(&mut u);
-        return Ok((sigma, lambda, u));
+        let damped = Ldl::new(a, lambda2).ok_or(SolveError::Singular {
+            sigma_min: to_f32(sigma),
+        })?;
+        damped.solve_mut(first);
+        for r in more {
+            damped.solve_mut(r);
+        }
+        return Ok((sigma, lambda));
     }
     // One factor's room for both: the inverse iteration's, then the damped solve's.
     let mut f = Factor::zeroed();
@@ -325,9 +334,11 @@ fn conditioned_solve<T: Real, const N: usize>(
             sigma_min: to_f32(sigma),
         });
     }
-    let mut u = *rhs;
-    f.solve_mut(&mut u);
-    Ok((sigma, lambda, u))
+    f.solve_mut(first);
+    for r in more {
+        f.solve_mut(r);
+    }
+    Ok((sigma, lambda))
 }
 
 /// Every input finite, or the first one that is not: xi, then the Jacobian in the order
@@ -375,94 +386,183 @@ pub fn solve<T: Real>(
     config: &SolverConfig<T>,
     ws: &mut Workspace<T>,
 ) -> Result<Solution<T>, SolveError> {
+    let [s] = solve_each(j, [xi], config, ws)?;
+    Ok(s)
+}
+
+/// The most requests [`solve_each`] takes at once.
+pub const MAX_REQUESTS: usize = 2;
+
+/// [`solve`] for each of `requests` on the same Jacobian: one normal matrix, one
+/// factorisation and one inverse iteration for all (the smallest singular value and the
+/// damping are the task's), then a pair of substitutions per request. Each solution is
+/// the one [`solve`] gives for its request with the same damping. At most
+/// [`MAX_REQUESTS`] (checked when compiling).
+pub fn solve_each<T: Real, const K: usize>(
+    j: &Jacobian<T>,
+    requests: [&Twist<T>; K],
+    config: &SolverConfig<T>,
+    ws: &mut Workspace<T>,
+) -> Result<[Solution<T>; K], SolveError> {
+    const { assert!(K >= 1 && K <= MAX_REQUESTS, "1 to MAX_REQUESTS requests") };
     // Column-major storage: `cols[c]` is column c of J.
     let cols: &[[T; 6]; JOINTS] = &j.data.0;
-    let [x] = xi.data.0;
-    // W^1/2 J and W^1/2 xi; without weights they are J and xi (no square roots of ones).
-    let (sw, active) = match &config.weights {
-        Some(w) => {
-            for (index, &wi) in w.iter().enumerate() {
-                if !is_finite(wi) || wi < T::zero() {
-                    // A bad xi or Jacobian is reported first, as before the weights.
-                    first_not_finite(&x, cols)?;
-                }
-                if !is_finite(wi) {
-                    return Err(SolveError::NotFinite {
-                        field: "weights",
-                        index,
-                    });
-                }
-                if wi < T::zero() {
-                    return Err(SolveError::NegativeWeight {
-                        index,
-                        value: to_f32(wi),
-                    });
-                }
-            }
-            let [w] = w.data.0;
-            (
-                Some(w.map(sqrt)),
-                w.iter().filter(|&&x| x > T::zero()).count(),
-            )
-        }
-        None => (None, 6),
-    };
+    let xis: [[T; 6]; K] = requests.map(|xi| xi.data.0[0]);
+    let sw = square_root_weights(config, &xis, cols)?;
+    let active = config
+        .weights
+        .as_ref()
+        .map_or(6, |w| w.iter().filter(|&&x| x > T::zero()).count());
     let weighted: [[T; 6]; JOINTS];
-    let weighted_xi: [T; 6];
-    let (jw, xw) = match &sw {
+    let jw = match &sw {
         Some(sw) => {
             weighted = cols.map(|c| core::array::from_fn(|r| sw[r] * c[r]));
-            weighted_xi = core::array::from_fn(|r| sw[r] * x[r]);
-            (&weighted, &weighted_xi)
+            &weighted
         }
-        None => (cols, &x),
+        None => cols,
     };
-
-    // Fixed point solves for the request scaled by a power of two into [1/2, 1) (exact: a
-    // shift), then scales the rates back. The solve is linear, so nothing changes but the
-    // range: the substitutions grow a vector by up to 1 / sigma_min (1 / lambda near a
-    // singularity), and a request of tens of rad/s would leave +-1024 on the way to joint
-    // rates that are themselves in range; a small request keeps all its digits.
-    let exponent = if wide_range::<T>() {
-        0
-    } else {
-        amax(xw).unit_exponent()
-    };
-    let xs: [T; 6] = if exponent == 0 {
-        *xw
-    } else {
-        xw.map(|v| v.scale_by_power_of_two(exponent))
-    };
-    let (qdot, sigma, lambda) = if active >= JOINTS {
-        joint_space(jw, xw, &xs, (&x, cols), config, &mut ws.joint_space)?
+    let prepared = xis.map(|x| Prepared::new(x, sw.as_ref()));
+    let mut rates = [[T::zero(); JOINTS]; K];
+    let (sigma, lambda) = if active >= JOINTS {
+        joint_space(jw, &prepared, cols, config, &mut ws.joint_space, &mut rates)?
     } else {
         task_space(
             jw,
             sw.as_ref(),
-            xw,
-            &xs,
-            (&x, cols),
+            &prepared,
+            cols,
             config,
             &mut ws.task_space,
+            &mut rates,
         )?
     };
-    let qdot = if exponent == 0 {
-        qdot
-    } else {
-        qdot.map(|v| v.scale_by_power_of_two(-exponent))
-    };
+    Ok(core::array::from_fn(|k| {
+        prepared[k].solution(rates[k], cols, sw.as_ref(), sigma, lambda, config)
+    }))
+}
 
-    // xi - J qdot, unweighted (then weighted for the relative residual), column by column:
-    // each step is one independent update of all six rows.
-    let residual: [T; 6] = cols.iter().zip(&qdot).fold(x, |acc, (c, &q)| {
-        core::array::from_fn(|r| acc[r] - c[r] * q)
-    });
-    let rw = match &sw {
-        Some(sw) => core::array::from_fn(|r| sw[r] * residual[r]),
-        None => residual,
+/// The square roots of the task weights (`None` without weights: no square roots of ones),
+/// or why they cannot be used. A bad xi or Jacobian is reported first.
+fn square_root_weights<T: Real>(
+    config: &SolverConfig<T>,
+    xis: &[[T; 6]],
+    cols: &[[T; 6]; JOINTS],
+) -> Result<Option<[T; 6]>, SolveError> {
+    let Some(w) = &config.weights else {
+        return Ok(None);
     };
-    let denom = amax(xw);
-    let relative_residual = if denom > T::zero() {
+    for (index, &wi) in w.iter().enumerate() {
+        if !is_finite(wi) || wi < T::zero() {
+            for x in xis {
+                first_not_finite(x, cols)?;
+            }
+        }
+        if !is_finite(wi) {
+            return Err(SolveError::NotFinite {
+                field: "weights",
+                index,
+            });
+        }
+        if wi < T::zero() {
+            return Err(SolveError::NegativeWeight {
+                index,
+                value: to_f32(wi),
+            });
+        }
+    }
+    let [w] = w.data.0;
+    Ok(Some(w.map(sqrt)))
+}
+
+/// One request as the two forms take it.
+struct Prepared<T: Real> {
+    /// xi as given.
+    xi: [T; 6],
+    /// W^1/2 xi (xi without weights).
+    xw: [T; 6],
+    /// `xw` scaled by 2^exponent: in fixed point into [1/2, 1) (exact: a shift). The solve
+    /// is linear, so nothing changes but the range: the substitutions grow a vector by up
+    /// to 1 / sigma_min (1 / lambda near a singularity), and a request of tens of rad/s
+    /// would leave +-1024 on the way to joint rates that are themselves in range; a small
+    /// request keeps all its digits.
+    xs: [T; 6],
+    exponent: i32,
+}
+
+impl<T: Real> Prepared<T> {
+    fn new(xi: [T; 6], sw: Option<&[T; 6]>) -> Self {
+        let xw = match sw {
+            Some(sw) => core::array::from_fn(|r| sw[r] * xi[r]),
+            None => xi,
+        };
+        let exponent = if wide_range::<T>() {
+            0
+        } else {
+            amax(&xw).unit_exponent()
+        };
+        let xs = if exponent == 0 {
+            xw
+        } else {
+            xw.map(|v| v.scale_by_power_of_two(exponent))
+        };
+        Prepared {
+            xi,
+            xw,
+            xs,
+            exponent,
+        }
+    }
+
+    /// The solution from the scaled rates the form solved for.
+    #[inline(always)]
+    fn solution(
+        &self,
+        scaled: [T; JOINTS],
+        cols: &[[T; 6]; JOINTS],
+        sw: Option<&[T; 6]>,
+        sigma: T,
+        lambda: T,
+        config: &SolverConfig<T>,
+    ) -> Solution<T> {
+        let qdot = if self.exponent == 0 {
+            scaled
+        } else {
+            scaled.map(|v| v.scale_by_power_of_two(-self.exponent))
+        };
+        // xi - J qdot, unweighted (then weighted for the relative residual), column by
+        // column: each step is one independent update of all six rows.
+        let residual: [T; 6] = cols.iter().zip(&qdot).fold(self.xi, |acc, (c, &q)| {
+            core::array::from_fn(|r| acc[r] - c[r] * q)
+        });
+        let rw = match sw {
+            Some(sw) => core::array::from_fn(|r| sw[r] * residual[r]),
+            None => residual,
+        };
+        let relative_residual = self.relative(&rw);
+        let quality = if relative_residual > config.feasibility_tolerance {
+            Quality::Infeasible
+        } else if lambda > T::zero() {
+            Quality::Degraded
+        } else {
+            Quality::Exact
+        };
+        Solution {
+            qdot: Joints::from(qdot),
+            residual: Twist::from(residual),
+            relative_residual,
+            sigma_min: sigma,
+            damping: lambda,
+            quality,
+        }
+    }
+
+    /// |rw| / |xw| (0 for a zero request).
+    fn relative(&self, rw: &[T; 6]) -> T {
+        let xw = &self.xw;
+        let denom = amax(xw);
+        if !(denom > T::zero()) {
+            return T::zero();
+        }
         // Squared only in floating point: in fixed point |xi|^2 may leave the range.
         let xx = if wide_range::<T>() {
             dot(xw, xw)
@@ -471,52 +571,35 @@ pub fn solve<T: Real>(
         };
         if wide_range::<T>() && xx > from_f64(1e-30) && xx < from_f64(1e30) {
             // Floating point needs no scaling while the squares stay well inside its range.
-            (dot(&rw, &rw) / xx).sqrt()
-        } else {
-            // Ratio of norms computed on vectors scaled by the power of two that brought the
-            // request into [1/2, 1) (a shift, no divisions); |rw| <= |xw| for a (damped)
-            // least-squares residual, so the squares stay in range.
-            let k = if exponent == 0 {
-                denom.unit_exponent()
-            } else {
-                exponent
-            };
-            let rs = rw.map(|v| v.scale_by_power_of_two(k));
-            let xs = xw.map(|v| v.scale_by_power_of_two(k));
-            sqrt(dot(&rs, &rs).quotient(dot(&xs, &xs)))
+            return (dot(rw, rw) / xx).sqrt();
         }
-    } else {
-        T::zero()
-    };
-    let quality = if relative_residual > config.feasibility_tolerance {
-        Quality::Infeasible
-    } else if lambda > T::zero() {
-        Quality::Degraded
-    } else {
-        Quality::Exact
-    };
-    Ok(Solution {
-        qdot: Joints::from(qdot),
-        residual: Twist::from(residual),
-        relative_residual,
-        sigma_min: sigma,
-        damping: lambda,
-        quality,
-    })
+        // Ratio of norms computed on vectors scaled by the power of two that brought the
+        // request into [1/2, 1) (a shift, no divisions); |rw| <= |xw| for a (damped)
+        // least-squares residual, so the squares stay in range.
+        let k = if self.exponent == 0 {
+            denom.unit_exponent()
+        } else {
+            self.exponent
+        };
+        let rs = rw.map(|v| v.scale_by_power_of_two(k));
+        let xs = xw.map(|v| v.scale_by_power_of_two(k));
+        sqrt(dot(&rs, &rs).quotient(dot(&xs, &xs)))
+    }
 }
 
 /// Joint-space normal equations: (Jw^T Jw + lambda^2 I) qdot = Jw^T xs, for a task that
-/// weighs every row. `inputs` are xi and J as given, for the error that names a bad one.
+/// weighs every row; the scaled rates of each request go to `rates`. `cols` is J as given,
+/// for the error that names a bad input.
 /// Each form is out of line: inlined, both forms' matrices shared the solver's frame.
 #[inline(never)]
 fn joint_space<T: Real>(
     jw: &[[T; 6]; JOINTS],
-    xw: &[T; 6],
-    xs: &[T; 6],
-    inputs: (&[T; 6], &[[T; 6]; JOINTS]),
+    requests: &[Prepared<T>],
+    cols: &[[T; 6]; JOINTS],
     config: &SolverConfig<T>,
     v: &mut [T; JOINTS],
-) -> Result<([T; JOINTS], T, T), SolveError> {
+    rates: &mut [[T; JOINTS]],
+) -> Result<(T, T), SolveError> {
     // J^T J is symmetric: 15 dot products, mirrored.
     let mut a = [[T::zero(); JOINTS]; JOINTS];
     for r in 0..JOINTS {
@@ -526,10 +609,12 @@ fn joint_space<T: Real>(
             a[c][r] = d;
         }
     }
-    screen_inputs(&a, xw, inputs.0, inputs.1)?;
-    let b = jw.map(|c| dot(&c, xs));
-    let (sigma, lambda, q) = conditioned_solve(&a, &b, config, v)?;
-    Ok((q, sigma, lambda))
+    for (p, b) in requests.iter().zip(rates.iter_mut()) {
+        screen_inputs(&a, &p.xw, &p.xi, cols)?;
+        *b = jw.map(|c| dot(&c, &p.xs));
+    }
+    let n = requests.len().min(rates.len());
+    conditioned_solve(&a, rates.get_mut(..n).unwrap_or_default(), config, v)
 }
 
 /// Under-determined task (some rows weighted zero): minimum-norm form
@@ -539,12 +624,12 @@ fn joint_space<T: Real>(
 fn task_space<T: Real>(
     jw: &[[T; 6]; JOINTS],
     sw: Option<&[T; 6]>,
-    xw: &[T; 6],
-    xs: &[T; 6],
-    inputs: (&[T; 6], &[[T; 6]; JOINTS]),
+    requests: &[Prepared<T>],
+    cols: &[[T; 6]; JOINTS],
     config: &SolverConfig<T>,
     v: &mut [T; 6],
-) -> Result<([T; JOINTS], T, T), SolveError> {
+    rates: &mut [[T; JOINTS]],
+) -> Result<(T, T), SolveError> {
     let rows: [[T; JOINTS]; 6] = core::array::from_fn(|r| jw.map(|c| c[r]));
     let mut a = [[T::zero(); 6]; 6];
     for r in 0..6 {
@@ -554,7 +639,11 @@ fn task_space<T: Real>(
             a[c][r] = d;
         }
     }
-    screen_inputs(&a, xw, inputs.0, inputs.1)?;
+    let mut ys = [[T::zero(); 6]; MAX_REQUESTS];
+    for (p, y) in requests.iter().zip(ys.iter_mut()) {
+        screen_inputs(&a, &p.xw, &p.xi, cols)?;
+        *y = p.xs;
+    }
     let big = (0..6).fold(T::one(), |t, i| t + a[i][i]);
     if let Some(sw) = sw {
         for i in 0..6 {
@@ -563,8 +652,12 @@ fn task_space<T: Real>(
             }
         }
     }
-    let (sigma, lambda, y) = conditioned_solve(&a, xs, config, v)?;
-    Ok((jw.map(|c| dot(&c, &y)), sigma, lambda))
+    let n = requests.len().min(MAX_REQUESTS);
+    let (sigma, lambda) = conditioned_solve(&a, &mut ys[..n], config, v)?;
+    for (q, y) in rates.iter_mut().zip(&ys[..n]) {
+        *q = jw.map(|c| dot(&c, y));
+    }
+    Ok((sigma, lambda))
 }
 
 /// The Moore-Penrose pseudoinverse J+ = (J^T J)^-1 J^T of a full-column-rank Jacobian

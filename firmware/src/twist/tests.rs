@@ -399,3 +399,75 @@ fn non_finite_input_is_a_typed_error() {
         })
     );
 }
+
+/// `solve_each` on two requests against `solve` on each from the same workspace: the same
+/// solutions, bit for bit, away from and near the elbow singularity (damped there), with
+/// and without task weights (both normal-equation forms).
+fn each_request_is_solved_as_alone<T: Real>() {
+    let robot = Robot::<T>::lynx();
+    let weights = SolverConfig {
+        weights: Some(Twist::from_fn(
+            |r, _| if r == 3 { T::zero() } else { T::one() },
+        )),
+        ..SolverConfig::damped()
+    };
+    let a = Twist::from_fn(|r, _| from_f64::<T>([0.05, -0.02, 0.03, 0.4, -0.1, 0.2][r]));
+    let b = Twist::from_fn(|r, _| from_f64::<T>([-0.3, 0.01, 0.2, -0.05, 0.7, 0.0][r]));
+    for config in [
+        SolverConfig::damped(),
+        SolverConfig::least_squares(),
+        weights,
+    ] {
+        for q3 in [-1.0, -1.5, 1e-4 - core::f64::consts::FRAC_PI_2] {
+            let q = Joints::from_fn(|i, _| from_f64::<T>([0.2, 0.3, q3, 0.2, 0.1][i]));
+            let j = crate::jacobian::jacobian(&robot, &q);
+            let mut ws = Workspace::new();
+            let (mut ws_a, mut ws_b) = (ws, ws);
+            let both = solve_each(&j, [&a, &b], &config, &mut ws);
+            let alone = [
+                solve(&j, &a, &config, &mut ws_a),
+                solve(&j, &b, &config, &mut ws_b),
+            ];
+            match (both, alone) {
+                (Ok(both), [Ok(sa), Ok(sb)]) => {
+                    assert_eq!(both, [sa, sb], "q3 = {q3}");
+                    assert_eq!(ws, ws_a, "the warm start moves as for the first alone");
+                }
+                (Err(e), [Err(ea), _]) => assert_eq!(e, ea),
+                other => panic!("q3 = {q3}: {other:?}"),
+            }
+        }
+    }
+}
+
+#[test]
+fn several_requests_share_one_factorisation_and_get_each_its_own_solution() {
+    each_request_is_solved_as_alone::<f64>();
+    each_request_is_solved_as_alone::<f32>();
+    each_request_is_solved_as_alone::<crate::scalar::Fixed>();
+}
+
+#[test]
+fn a_combined_request_is_the_combination_of_its_parts_solutions() {
+    // What the resolved-rate predictor relies on: with the task's damping, the solve is
+    // linear in the request.
+    let a = Twist::from_row_slice(&[0.05, -0.02, 0.03, 0.4, -0.1, 0.2]);
+    let b = Twist::from_row_slice(&[-0.3, 0.01, 0.2, -0.05, 0.7, 0.0]);
+    for q3 in [-1.0, -1.5, 1e-4 - core::f64::consts::FRAC_PI_2] {
+        let j = j_at([0.2, 0.3, q3, 0.2, 0.1]);
+        let cfg = SolverConfig::damped();
+        let ws = Workspace::new();
+        let [sa, sb] = solve_each(&j, [&a, &b], &cfg, &mut { ws }).unwrap();
+        // Damped at the elbow singularity: the damping is the task's, not a request's.
+        assert_eq!(sa.damping > 0.0, q3 < -1.2, "q3 = {q3}");
+        for advance in [1.0, 0.37, 0.0] {
+            let s = solve(&j, &(a * advance + b), &cfg, &mut { ws }).unwrap();
+            let combined = sa.qdot * advance + sb.qdot;
+            assert!(
+                (s.qdot - combined).amax() < 1e-12 * (1.0 + s.qdot.amax()),
+                "q3 = {q3}"
+            );
+            assert_eq!((s.damping, s.sigma_min), (sa.damping, sa.sigma_min));
+        }
+    }
+}

@@ -26,7 +26,7 @@ use core::fmt;
 use nalgebra::Vector3;
 
 use crate::fk::{Pose, Trig, tool_pose_from_trig};
-use crate::ik::{Branch, IkConfig, IkError, Solutions, solve as ik_solve};
+use crate::ik::{Bases, Branch, IkConfig, IkError, Solutions, solve as ik_solve, solve_bases};
 use crate::jacobian::{Twist, jacobian_from_trig};
 use crate::orientation::rotation_error;
 use crate::robot::{JOINTS, Joints, Robot};
@@ -241,7 +241,8 @@ impl<T: Real> Tracker<T> {
     /// The joints of a sample: a Cartesian one's IK branch nearest to the joints commanded
     /// so far, as [`crate::preflight::joints_of`] gives them. The IK of a pose solved last
     /// time is taken from the cache: the same pose, tolerances and robot (a tracker serves
-    /// one robot) give the same branches.
+    /// one robot) give the same branches. Only the branches whose base angle is within its
+    /// limits are solved, and all of them when none of those fits, for the error.
     fn joints_of(
         &mut self,
         robot: &Robot<T>,
@@ -261,7 +262,7 @@ impl<T: Real> Tracker<T> {
                 branches: k.branches.iter().flatten().copied().collect(),
             },
             _ => {
-                let solutions = ik_solve(robot, &pose, ik)?;
+                let solutions = solve_bases(robot, &pose, ik, Bases::WithinLimits)?;
                 let mut branches = [None; 4];
                 for (slot, b) in branches.iter_mut().zip(solutions.branches.iter()) {
                     *slot = Some(*b);
@@ -274,7 +275,12 @@ impl<T: Real> Tracker<T> {
                 solutions
             }
         };
-        Ok(solutions.nearest_within_limits(&self.q)?.q)
+        match solutions.nearest_within_limits(&self.q) {
+            Ok(b) => Ok(b.q),
+            Err(_) => Ok(ik_solve(robot, &pose, ik)?
+                .nearest_within_limits(&self.q)?
+                .q),
+        }
     }
 
     /// The joints commanded so far.
@@ -681,6 +687,38 @@ mod tests {
             both_kinds::<f32>(&spec);
             both_kinds::<Fixed>(&spec);
         }
+    }
+
+    #[test]
+    fn a_pose_only_reachable_outside_the_limits_is_refused_as_the_full_ik_refuses_it() {
+        // The base 0.05 rad past its upper limit, the back base's 1.7 rad past the lower:
+        // no branch fits, none is even solved within the base's limits, and the error
+        // names the closest violation among all four branches.
+        let r = Robot::<f64>::lynx();
+        let q = Joints::from_fn(|i, _| [1.45, 0.3, -0.2, 0.1, 0.0][i]);
+        let pose = crate::fk::tool_pose(&r, &q);
+        let sample = Sample::Cartesian(CartesianSample {
+            position: pose.translation,
+            velocity: Vector3::zeros(),
+            euler: crate::orientation::Euler {
+                theta: 0.0,
+                phi: 0.0,
+                psi: 0.0,
+            },
+            euler_rates: Vector3::zeros(),
+            rotation: pose.rotation,
+            omega: Vector3::zeros(),
+        });
+        let ik = IkConfig::default();
+        let mut tr = Tracker::new(TrackerKind::FeedForward, q);
+        let want = ik_solve(&r, &pose, &ik)
+            .unwrap()
+            .nearest_within_limits(&q)
+            .map(|b| b.q);
+        assert!(matches!(want, Err(IkError::OutsideLimits(_))), "{want:?}");
+        assert_eq!(tr.joints_of(&r, &sample, &ik), want);
+        // Again, from the cache.
+        assert_eq!(tr.joints_of(&r, &sample, &ik), want);
     }
 
     #[test]

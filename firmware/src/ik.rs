@@ -237,6 +237,28 @@ pub fn solve<T: Real>(
     pose: &Pose<T>,
     config: &IkConfig<T>,
 ) -> Result<Solutions<T>, IkError> {
+    solve_bases(robot, pose, config, Bases::Both)
+}
+
+/// Which bases' branches [`solve_bases`] solves.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Bases {
+    /// Front and back: every branch.
+    Both,
+    /// Those whose q1 is within joint 1's limits (for the Lynx, whose q1 spans 2.8 rad,
+    /// the front one as a rule). The others' branches are never within the limits, so
+    /// [`Solutions::nearest_within_limits`] picks the same branch from these when one is
+    /// within them; the error naming the closest violation needs them all.
+    WithinLimits,
+}
+
+/// [`solve`] for the branches of `bases`.
+pub fn solve_bases<T: Real>(
+    robot: &Robot<T>,
+    pose: &Pose<T>,
+    config: &IkConfig<T>,
+    bases: Bases,
+) -> Result<Solutions<T>, IkError> {
     for (index, &x) in pose.rotation.iter().enumerate() {
         if !is_finite(x) {
             return Err(IkError::NotFinite {
@@ -344,6 +366,9 @@ pub fn solve<T: Real>(
             Base::Front => (q1_front, T::one()),
             Base::Back => (wrap_angle(q1_front + T::pi()), -T::one()),
         };
+        if bases == Bases::WithinLimits && (q1 < robot.lower[0] || q1 > robot.upper[0]) {
+            continue;
+        }
         // In the flipped base the arm's radial axis points the other way.
         let rad = radial * sign;
         let ar = (a[0] * c1 + a[1] * s1) * sign;
@@ -440,6 +465,39 @@ mod tests {
             let best = sol.nearest_within_limits(&q).unwrap();
             assert!((best.q - q).amax() < 1e-9);
         }
+    }
+
+    #[test]
+    fn solving_the_bases_within_limits_picks_the_branch_the_full_solve_picks() {
+        // Joint 1 widened past pi - 1.4 in the second robot, so that a back base can be
+        // within its limits and a front one outside them.
+        let lynx = Robot::<f64>::lynx();
+        let mut wide = lynx;
+        (wide.lower[0], wide.upper[0]) = (-2.6, 2.6);
+        let cfg = IkConfig::default();
+        let mut seed = 7u64;
+        let (mut pruned_any, mut back_kept) = (false, false);
+        for r in [&lynx, &wide] {
+            for _ in 0..1000 {
+                let q =
+                    Joints::from_fn(|i, _| r.lower[i] + (r.upper[i] - r.lower[i]) * lcg(&mut seed));
+                let reference = Joints::from_fn(|i, _| q[i] + 0.3 * (lcg(&mut seed) - 0.5));
+                let pose = tool_pose(r, &q);
+                let full = solve(r, &pose, &cfg).unwrap();
+                let some = solve_bases(r, &pose, &cfg, Bases::WithinLimits).unwrap();
+                for b in some.branches.iter() {
+                    assert!(b.q[0] >= r.lower[0] && b.q[0] <= r.upper[0], "{:?}", b.q);
+                    back_kept |= b.base == Base::Back;
+                }
+                pruned_any |= some.branches.len() < full.branches.len();
+                assert_eq!(
+                    some.nearest_within_limits(&reference).map(|b| b.q).ok(),
+                    full.nearest_within_limits(&reference).map(|b| b.q).ok(),
+                    "q = {q:?}"
+                );
+            }
+        }
+        assert!(pruned_any && back_kept);
     }
 
     #[test]

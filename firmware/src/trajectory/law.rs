@@ -30,7 +30,9 @@ pub(super) fn cartesian<T: Real>(
     }
     let theta = atan2(y, x);
     // Equation 6, with the division by r^2 split to stay in fixed-point range.
-    let theta_rate = (x.quotient(r) * velocity[1] - y.quotient(r) * velocity[0]).quotient(r);
+    let mut unit = [x, y];
+    T::divide_all(&mut unit, r);
+    let theta_rate = (unit[0] * velocity[1] - unit[1] * velocity[0]).quotient(r);
     let euler = Euler {
         theta,
         phi: pitch.0,
@@ -118,10 +120,14 @@ impl<T: Real> Trajectory<T> for Motion<T> {
                 end,
                 orientation,
             } => {
-                let x = tc.quotient(self.duration);
-                let p = start + (end - start) * x;
+                // The fraction done and the rate by one divisor (fixed point: one reciprocal).
+                let d = end - start;
+                let mut per_duration = [tc, d[0], d[1], d[2]];
+                T::divide_all(&mut per_duration, self.duration);
+                let [x, vx, vy, vz] = per_duration;
+                let p = start + d * x;
                 let v = if moving {
-                    (end - start).map(|c| c.quotient(self.duration))
+                    Vector3::new(vx, vy, vz)
                 } else {
                     Vector3::zeros()
                 };

@@ -38,6 +38,10 @@ struct Errors {
     ivk_relative_conditioned: f64,
     /// How many configurations `ivk_relative_conditioned` covers.
     conditioned: usize,
+    /// The smallest singular value the solver reports (the conditioning on the wire, and
+    /// what the singularity slowdown and the damping follow), relative, where it is at
+    /// least 0.05; from the same start vector as the f64 solve.
+    sigma_min: f64,
 }
 
 fn measure<T: Real>(n: usize) -> Errors {
@@ -107,6 +111,13 @@ fn measure<T: Real>(n: usize) -> Errors {
         let s64 = solve(&j, &xi, &SolverConfig::damped(), &mut Workspace::new()).unwrap();
         let xit: Twist<T> = xi.map(from_f64);
         let st = solve(&jt, &xit, &SolverConfig::damped(), &mut ws).unwrap();
+        // From the same start vector as the f64 solve (a fresh workspace): the iteration's
+        // own convergence is the same for both, and what differs is the arithmetic.
+        let fresh = solve(&jt, &xit, &SolverConfig::damped(), &mut Workspace::new()).unwrap();
+        if s64.sigma_min >= 0.05 {
+            let err = (to_f64(fresh.sigma_min) - s64.sigma_min).abs() / s64.sigma_min;
+            e.sigma_min = e.sigma_min.max(err);
+        }
         if s64.quality == Quality::Exact && s64.sigma_min > 0.03 {
             let err = (st.qdot.map(to_f64) - s64.qdot).amax() / s64.qdot.amax().max(1e-9);
             e.ivk_relative = e.ivk_relative.max(err);
@@ -133,6 +144,7 @@ fn f32_agrees_with_f64_within_the_documented_bounds() {
     assert!(e.ik_position < 1e-5, "{e:?}");
     assert!(e.ivk_relative < 1e-3, "{e:?}");
     assert!(e.ivk_relative_conditioned < 1e-3, "{e:?}");
+    assert!(e.sigma_min < 1e-4, "{e:?}");
 }
 
 #[test]
@@ -148,6 +160,10 @@ fn fixed_point_agrees_with_f64_within_the_documented_bounds_without_overflow() {
     assert!(e.ik_position < 50e-6, "{e:?}");
     assert!(e.ivk_relative_conditioned < 5e-3, "{e:?}");
     assert!(e.ivk_relative < 0.02, "{e:?}");
+    // Within 5 %: fixed point iterates on the shifted matrix (its range cannot hold the
+    // unshifted inverse), whose two steps from the start vector converge more slowly than
+    // floating point's unshifted ones; its own rounding is far below that.
+    assert!(e.sigma_min < 0.05, "{e:?}");
 }
 
 /// The scalar functions the kinematics call, through the `Real` trait and the free

@@ -10,13 +10,14 @@
 )]
 
 use super::cholesky::Factor;
-use super::vector::{dot, normalize};
+use super::vector::{dot, scale_to_unit_max};
 use crate::scalar::Real;
 
 /// Smallest eigenvalue of the symmetric positive semi-definite `a`, by inverse iteration
 /// on `a + shift I` (the shift keeps the solves bounded; eigenvectors do not change).
-/// Updates the warm-start vector. Returns the Rayleigh quotient v^T a v. `f` is room for
-/// the factor of `a + shift I`, left there.
+/// Updates the warm-start vector (scaled, its largest entry in [1/2, 1)). Returns the
+/// Rayleigh quotient v^T a v / v^T v. `f` is room for the factor of `a + shift I`, left
+/// there.
 pub(super) fn smallest_eigenvalue_shifted<T: Real, const N: usize>(
     a: &[[T; N]; N],
     shift: T,
@@ -28,15 +29,16 @@ pub(super) fn smallest_eigenvalue_shifted<T: Real, const N: usize>(
         return T::zero();
     }
     let mut x = *v;
-    // Each substitution multiplies a unit vector's length by at most 1 / sqrt(shift) (100
-    // for the default shift): normalising between the two keeps every iterate within 100,
-    // inside the fixed-point range (+-1024), where the whole solve would reach 1 / shift.
-    // Only the direction matters, so the extra normalisation changes nothing else.
+    // Each substitution multiplies a vector's length by at most 1 / sqrt(shift) (100 for
+    // the default shift): scaling the largest entry into [1/2, 1) between the two keeps
+    // every iterate within 100 sqrt(N) (245), inside the fixed-point range (+-1024), where
+    // the whole solve would reach 1 / shift. Only the direction matters, so the extra
+    // scaling changes nothing else.
     'iterate: for _ in 0..iterations.max(1) {
         let mut y = x;
         for half_step in [Factor::forward_mut, Factor::back_mut] {
             half_step(f, &mut y);
-            match normalize(&y) {
+            match scale_to_unit_max(&y) {
                 Some(n) => y = n,
                 None => break 'iterate,
             }
@@ -44,7 +46,12 @@ pub(super) fn smallest_eigenvalue_shifted<T: Real, const N: usize>(
         x = y;
     }
     *v = x;
+    // The Rayleigh quotient x^T a x / x^T x; x^T x is in [1/4, N].
     let ax: [T; N] = core::array::from_fn(|i| dot(&a[i], &x));
-    let rq = dot(&x, &ax);
+    let xx = dot(&x, &x);
+    if !(xx > T::zero()) {
+        return T::zero();
+    }
+    let rq = dot(&x, &ax).quotient(xx);
     if rq > T::zero() { rq } else { T::zero() }
 }

@@ -195,8 +195,9 @@ impl core::error::Error for SolveError {}
 /// eigenvalue, which warm-starts the next inverse iteration.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Workspace<T: Real> {
-    // Unit vectors (the start vectors or normalised iterates): the next iteration starts
-    // from them as they are.
+    // The start vectors (unit), then the last iterates (unit in floating point; in the
+    // shifted iteration scaled so that their largest entry is in [1/2, 1)): the next
+    // iteration starts from them as they are.
     joint_space: [T; JOINTS],
     task_space: [T; 6],
 }

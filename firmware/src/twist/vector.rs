@@ -1,4 +1,4 @@
-//! Small dense-vector helpers on plain arrays: dot products, largest entry, unit vectors.
+//! Small dense-vector helpers on plain arrays: dot products, largest entry, scaling.
 
 #![allow(
     clippy::neg_cmp_op_on_partial_ord,
@@ -9,7 +9,7 @@
     reason = "static nalgebra matrices and fixed-size arrays indexed by constants or by loops over their own dimensions: cannot panic"
 )]
 
-use crate::scalar::{Real, sqrt};
+use crate::scalar::{Real, is_finite};
 
 pub(super) fn dot<T: Real, const N: usize>(a: &[T; N], b: &[T; N]) -> T {
     T::sum_of_products(a.iter().copied().zip(b.iter().copied()))
@@ -19,24 +19,15 @@ pub(super) fn amax<T: Real, const N: usize>(v: &[T; N]) -> T {
     v.iter().fold(T::zero(), |m, &x| m.max(x.abs()))
 }
 
-/// The unit vector along `v`, or `None` for a zero (or non-finite) one.
-pub(super) fn normalize<T: Real, const N: usize>(v: &[T; N]) -> Option<[T; N]> {
-    // Scale by the largest entry first: keeps the squares in range in fixed point. One
-    // reciprocal instead of N divisions (64-bit ones on the M0): its rounding scales every
-    // entry alike, which the division by the norm below takes out again, and each product
-    // rounds as a quotient would. The fixed-point iterates it sees are within [1/4, 100]
-    // (see `smallest_eigenvalue_shifted`), where the reciprocal is in range.
+/// `v` scaled by a power of two so that its largest entry is in [1/2, 1) (exact: a shift
+/// in fixed point), or `None` for a zero (or non-finite) one. The inverse iteration needs
+/// only a direction of a known size: this gives one without a square root or a
+/// reciprocal (in fixed point about a thousand instructions fewer on the M0).
+pub(super) fn scale_to_unit_max<T: Real, const N: usize>(v: &[T; N]) -> Option<[T; N]> {
     let m = amax(v);
-    if !(m > T::zero()) {
+    if !(m > T::zero() && is_finite(m)) {
         return None;
     }
-    let rm = m.reciprocal();
-    let s = v.map(|x| x * rm);
-    let n = sqrt(dot(&s, &s));
-    if !(n > T::zero()) {
-        return None;
-    }
-    // n is in [1, sqrt(N)]: its reciprocal is exact enough in every scalar.
-    let r = n.reciprocal();
-    Some(s.map(|x| x * r))
+    let k = m.unit_exponent();
+    Some(v.map(|x| x.scale_by_power_of_two(k)))
 }

@@ -387,13 +387,13 @@ impl<T: Real> Tracker<T> {
         if !step {
             let mut ratio = T::one();
             for i in 0..JOINTS {
-                let (step, limit) = ((q_next[i] - self.q[i]).abs(), robot.max_speed[i] * dt);
+                let (moved, limit) = ((q_next[i] - self.q[i]).abs(), robot.max_speed[i] * dt);
                 // Within the limit the ratio is at most 1 (a quotient is within 0.6 of a unit
                 // in the last place): no division to find that out.
-                if step <= limit {
+                if moved <= limit {
                     continue;
                 }
-                let r = step.quotient(limit);
+                let r = moved.quotient(limit);
                 if r > ratio {
                     ratio = r;
                 }

@@ -382,7 +382,7 @@ impl<T: Real> Tracker<T> {
         }
         let mut tau_next = (self.tau + scale * dt).min(motion.duration());
         // 3. The joint target at the end of the period.
-        let mut q_next = self.target(robot, motion, config, &now, predictor.as_ref(), tau_next)?;
+        let mut q_next = self.target(robot, motion, config, predictor.as_ref(), tau_next)?;
         // 4. Speed guard on what is actually commanded (the nominal rate is a linearisation).
         if !step {
             let mut ratio = T::one();
@@ -401,8 +401,7 @@ impl<T: Real> Tracker<T> {
             if ratio > T::one() {
                 tau_next = self.tau + (tau_next - self.tau).quotient(ratio);
                 scale = scale.quotient(ratio);
-                let retry =
-                    self.target(robot, motion, config, &now, predictor.as_ref(), tau_next)?;
+                let retry = self.target(robot, motion, config, predictor.as_ref(), tau_next)?;
                 // Whatever is left over is cut off: the limit is never exceeded.
                 q_next = Joints::from_fn(|i, _| {
                     let lim = robot.max_speed[i] * dt;
@@ -452,6 +451,10 @@ impl<T: Real> Tracker<T> {
     /// The resolved-rate predictor at the joints commanded so far, for the reference `c`
     /// at the tracker's time, and the solve of the reference's own twist there. One solve
     /// for both requests: the twist, and the pose error times the gains.
+    // Out of line: inlined into the step, its Jacobian and solve would add to the frame
+    // under which the target's IK and the corrector's solve run (the M0's stack went from
+    // 7.9 to 8.6 KB).
+    #[inline(never)]
     fn predictor(
         &mut self,
         robot: &Robot<T>,
@@ -488,14 +491,13 @@ impl<T: Real> Tracker<T> {
         Ok((p, nominal))
     }
 
-    /// The joints at motion time `tau`, from `now`, the reference at the tracker's time,
-    /// and the resolved-rate predictor there, if known.
+    /// The joints at motion time `tau`, with the resolved-rate predictor at the tracker's
+    /// time (the step solves it when the period starts at a Cartesian reference).
     fn target(
         &mut self,
         robot: &Robot<T>,
         motion: &Motion<T>,
         config: &ControlConfig<T>,
-        now: &Sample<T>,
         predictor: Option<&Predictor<T>>,
         tau: T,
     ) -> Result<Joints<T>, ControlError> {
@@ -509,23 +511,11 @@ impl<T: Real> Tracker<T> {
             (Sample::Cartesian(_), TrackerKind::FeedForward) => self
                 .joints_of(robot, &next, &config.ik)
                 .map_err(ControlError::Ik),
-            (
-                Sample::Cartesian(c),
-                TrackerKind::ResolvedRate {
-                    k_position,
-                    k_orientation,
-                },
-            ) => {
-                // Predictor: the rate law at the start of the period.
-                let Sample::Cartesian(c0) = now else {
+            (Sample::Cartesian(c), TrackerKind::ResolvedRate { .. }) => {
+                // Predictor: the rate law at the start of the period, which the step solved
+                // when that period started at a Cartesian reference.
+                let Some(p) = predictor else {
                     return Ok(self.q);
-                };
-                let p = match predictor {
-                    Some(p) => *p,
-                    None => {
-                        self.predictor(robot, c0, config, (k_position, k_orientation))?
-                            .0
-                    }
                 };
                 // The feed-forward twist over the motion time actually advanced (shorter than
                 // scale * dt at the motion's end): the solve is linear in the request.

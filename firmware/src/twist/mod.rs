@@ -589,8 +589,8 @@ impl<T: Real> Prepared<T> {
 }
 
 /// Joint-space normal equations: (Jw^T Jw + lambda^2 I) qdot = Jw^T xs, for a task that
-/// weighs every row; the scaled rates of each request go to `rates`. `cols` is J as given,
-/// for the error that names a bad input.
+/// weighs every row; the scaled rates of each request go to `rates` (one per request).
+/// `cols` is J as given, for the error that names a bad input.
 /// Each form is out of line: inlined, both forms' matrices shared the solver's frame.
 #[inline(never)]
 fn joint_space<T: Real>(
@@ -614,8 +614,7 @@ fn joint_space<T: Real>(
         screen_inputs(&a, &p.xw, &p.xi, cols)?;
         *b = jw.map(|c| dot(&c, &p.xs));
     }
-    let n = requests.len().min(rates.len());
-    conditioned_solve(&a, rates.get_mut(..n).unwrap_or_default(), config, v)
+    conditioned_solve(&a, rates, config, v)
 }
 
 /// Under-determined task (some rows weighted zero): minimum-norm form

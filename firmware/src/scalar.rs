@@ -136,6 +136,13 @@ pub trait Real: RealField + Copy {
         None
     }
 
+    /// `self * b`, the same bits as `*`; fixed point forms the product from 16-bit halves
+    /// ([`fixed::product`]), where `*` calls a 64x64-bit library multiply on the M0.
+    #[inline]
+    fn times(self, b: Self) -> Self {
+        self * b
+    }
+
     /// `self / d`: a division by default; fixed point divides without a 64-bit division
     /// ([`fixed::quotient`], saturating where `/` would overflow or panic).
     #[inline]
@@ -335,6 +342,12 @@ where
     #[inline]
     fn product_q16(self, factor_q16: i32) -> Option<i64> {
         Some(fixed::widening_mul(self.to_bits(), factor_q16) >> <Self as fixed::FracBits>::FRAC)
+    }
+
+    /// `*`'s bits, from four 16x16 products ([`fixed::product`]).
+    #[inline]
+    fn times(self, b: Self) -> Self {
+        Self::from_bits(fixed::product::<Self>(self.to_bits(), b.to_bits()))
     }
 
     /// Within half a unit in the last place plus a relative 4e-8, saturated

@@ -98,6 +98,19 @@ fn product_of_halves(a: i32, b: i32) -> i64 {
     (i64::from(ah * bh) << 32) + (cross << 16) + low
 }
 
+/// `(a b) / 2^FRAC` rounded down, wrapping as the `fixed` crate's `*` does (the same bits):
+/// the exact 64-bit product (from four 16x16 products on 32-bit ARM), shifted. In debug
+/// builds a result outside `i32` panics, as `*` does there.
+#[inline(always)]
+pub fn product<T: FracBits>(a: i32, b: i32) -> i32 {
+    let shifted = widening_mul(a, b) >> T::FRAC;
+    debug_assert!(
+        i32::try_from(shifted).is_ok(),
+        "fixed-point product overflow"
+    );
+    shifted as i32
+}
+
 /// `x` narrowed to 32 bits, saturated: one comparison of the high word (a 64-bit `clamp`
 /// is two 64-bit comparisons and a check of its bounds on the M0).
 #[inline(always)]
@@ -766,6 +779,52 @@ mod tests {
         assert_eq!(quotient::<FixedI16F16>(0, 0), 0);
         assert_eq!(quotient::<FixedI16F16>(i32::MAX, 1), i32::MAX);
         assert_eq!(quotient::<FixedI16F16>(1 << 16, i32::MIN), -2);
+    }
+
+    /// `times` against the `fixed` crate's `*`, over operands whose product is in range
+    /// (outside it both panic in debug builds).
+    fn times_is_star<T: FracBits + crate::scalar::Real>(wrap: fn(i32) -> T, bits: fn(T) -> i32) {
+        let mut seed = 29u64;
+        let edges = [
+            0,
+            1,
+            -1,
+            0xffff,
+            0x1_0000,
+            -0x1_0000,
+            1 << T::FRAC,
+            -(1 << T::FRAC),
+        ];
+        let mut pairs: heapless::Vec<(i32, i32), 64> = heapless::Vec::new();
+        for a in edges {
+            for b in edges {
+                let _ = pairs.push((a, b));
+            }
+        }
+        let random = (0..200_000).map(|_| {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1);
+            // Magnitudes up to 2^(16 + k) for k in 0..15: products from tiny to the edge.
+            let k = (seed >> 60) as u32;
+            ((seed >> 32) as i32 >> (15 - k), (seed as i32) >> (15 - k))
+        });
+        for (a, b) in pairs.into_iter().chain(random) {
+            let exact = (i64::from(a) * i64::from(b)) >> T::FRAC;
+            if i32::try_from(exact).is_err() {
+                continue;
+            }
+            let (x, y) = (wrap(a), wrap(b));
+            assert_eq!(bits(x.times(y)), bits(x * y), "{a} {b}");
+        }
+    }
+
+    #[test]
+    fn times_gives_the_bits_of_star() {
+        times_is_star::<crate::scalar::Fixed>(
+            crate::scalar::Fixed::from_bits,
+            crate::scalar::Fixed::to_bits,
+        );
+        times_is_star::<FixedI16F16>(FixedI16F16::from_bits, FixedI16F16::to_bits);
+        times_is_star::<FixedI8F24>(FixedI8F24::from_bits, FixedI8F24::to_bits);
     }
 
     #[test]

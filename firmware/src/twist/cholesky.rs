@@ -59,7 +59,7 @@ impl<T: Real, const N: usize> Factor<T, N> {
             for i in j + 1..N {
                 let (li, lj) = (&l[i][..j], &l[j][..j]);
                 let x = a[i][j].minus_products(li.iter().copied().zip(lj.iter().copied()));
-                l[i][j] = x * r;
+                l[i][j] = x.times(r);
             }
         }
         true
@@ -75,7 +75,7 @@ impl<T: Real, const N: usize> Factor<T, N> {
     pub(super) fn forward_mut(&self, x: &mut [T; N]) {
         for i in 0..N {
             let s = x[i].minus_products((0..i).map(|k| (self.l[i][k], x[k])));
-            x[i] = s * self.inv_diag[i];
+            x[i] = s.times(self.inv_diag[i]);
         }
     }
 
@@ -83,7 +83,7 @@ impl<T: Real, const N: usize> Factor<T, N> {
     pub(super) fn back_mut(&self, x: &mut [T; N]) {
         for i in (0..N).rev() {
             let s = x[i].minus_products((i + 1..N).map(|k| (self.l[k][i], x[k])));
-            x[i] = s * self.inv_diag[i];
+            x[i] = s.times(self.inv_diag[i]);
         }
     }
 }

@@ -533,7 +533,7 @@ impl<T: Real> Prepared<T> {
         // xi - J qdot, unweighted (then weighted for the relative residual), column by
         // column: each step is one independent update of all six rows.
         let residual: [T; 6] = cols.iter().zip(&qdot).fold(self.xi, |acc, (c, &q)| {
-            core::array::from_fn(|r| acc[r] - c[r] * q)
+            core::array::from_fn(|r| acc[r] - c[r].times(q))
         });
         let rw = match sw {
             Some(sw) => core::array::from_fn(|r| sw[r] * residual[r]),

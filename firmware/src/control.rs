@@ -27,12 +27,14 @@ use nalgebra::Vector3;
 
 use crate::fk::{Pose, Trig, tool_pose_from_trig};
 use crate::ik::{Bases, Branch, IkConfig, IkError, Solutions, solve as ik_solve, solve_bases};
-use crate::jacobian::{Twist, jacobian_from_trig};
+use crate::jacobian::{PlaneJacobian, Twist};
 use crate::orientation::rotation_error;
 use crate::robot::{JOINTS, Joints, Robot};
 use crate::scalar::{Real, from_f64, is_finite};
 use crate::trajectory::{CartesianSample, Motion, Sample, Trajectory, TrajectoryError};
-use crate::twist::{Quality, Solution, SolveError, SolverConfig, Workspace, solve, solve_each};
+use crate::twist::{
+    Quality, Solution, SolveError, SolverConfig, Workspace, solve_each_in_plane, solve_in_plane,
+};
 
 /// Which tracker turns the reference into joint commands.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -350,8 +352,8 @@ impl<T: Real> Tracker<T> {
                 let q_ref = self
                     .joints_of(robot, &now, &config.ik)
                     .map_err(ControlError::Ik)?;
-                let j = jacobian_from_trig(robot, &Trig::new(&q_ref));
-                let s = solve(&j, &twist_of(c), &config.solver, &mut self.ws)
+                let j = PlaneJacobian::from_trig(robot, &Trig::new(&q_ref));
+                let s = solve_in_plane(&j, &twist_of(c), &config.solver, &mut self.ws)
                     .map_err(ControlError::Solve)?;
                 (s.qdot, s.sigma_min, Some(s.quality))
             }
@@ -463,7 +465,7 @@ impl<T: Real> Tracker<T> {
         (k_position, k_orientation): (T, T),
     ) -> Result<(Predictor<T>, Solution<T>), ControlError> {
         let trig = Trig::new(&self.q);
-        let j = jacobian_from_trig(robot, &trig);
+        let j = PlaneJacobian::from_trig(robot, &trig);
         let at = tool_pose_from_trig(robot, &trig);
         let target = Pose {
             rotation: c.rotation,
@@ -477,7 +479,7 @@ impl<T: Real> Tracker<T> {
                 eo[r - 3] * k_orientation
             }
         });
-        let [nominal, corrected] = solve_each(
+        let [nominal, corrected] = solve_each_in_plane(
             &j,
             [&twist_of(c), &correction],
             &config.solver,
@@ -531,8 +533,8 @@ impl<T: Real> Tracker<T> {
                     let t = Trig::new(&q);
                     let (ep, eo) = pose_error(&target, &tool_pose_from_trig(robot, &t));
                     let delta = Twist::from_fn(|r, _| if r < 3 { ep[r] } else { eo[r - 3] });
-                    let j = jacobian_from_trig(robot, &t);
-                    let s = solve(&j, &delta, &config.solver, &mut self.ws)
+                    let j = PlaneJacobian::from_trig(robot, &t);
+                    let s = solve_in_plane(&j, &delta, &config.solver, &mut self.ws)
                         .map_err(ControlError::Solve)?;
                     q += s.qdot;
                 }

@@ -4,14 +4,14 @@
 //! [`lynx_firmware::scalar::Fixed`]. Run in debug (the `fixed` crate checks every operation
 //! for overflow there) and in release.
 
-use lynx_firmware::fk::{joint_origins, tool_pose};
+use lynx_firmware::fk::{Trig, joint_origins, tool_pose};
 use lynx_firmware::ik::{IkConfig, solve as ik_solve};
-use lynx_firmware::jacobian::{Twist, jacobian};
+use lynx_firmware::jacobian::{PlaneJacobian, Twist, jacobian};
 use lynx_firmware::robot::{Joints, Robot};
 use lynx_firmware::scalar::fixed::FracBits;
 use lynx_firmware::scalar::{Fixed, Real, from_f64, to_f64};
 use lynx_firmware::singularity::{Tolerances, analyse};
-use lynx_firmware::twist::{Quality, SolverConfig, Workspace, forward, solve};
+use lynx_firmware::twist::{Quality, SolverConfig, Workspace, forward, solve, solve_in_plane};
 
 fn lcg(seed: &mut u64) -> f64 {
     *seed = seed
@@ -42,6 +42,12 @@ struct Errors {
     /// what the singularity slowdown and the damping follow), relative, where it is at
     /// least 0.05; from the same start vector as the f64 solve.
     sigma_min: f64,
+    /// The same three for the solve the tracker runs, at the Jacobian in the arm's plane
+    /// (fixed point solves there on the normal matrix's two blocks); its sigma_min against
+    /// the SVD's.
+    plane_ivk_relative: f64,
+    plane_ivk_relative_conditioned: f64,
+    plane_sigma_min: f64,
 }
 
 fn measure<T: Real>(n: usize) -> Errors {
@@ -57,6 +63,7 @@ fn measure<T: Real>(n: usize) -> Errors {
         reach_tolerance: from_f64(5e-4),
     };
     let mut ws = Workspace::<T>::new();
+    let mut ws_plane = Workspace::<T>::new();
     for _ in 0..n {
         // Keep 0.05 rad from the joint limits so that both scalars agree on the branch.
         let q = Joints::from_fn(|i, _| {
@@ -118,11 +125,26 @@ fn measure<T: Real>(n: usize) -> Errors {
             let err = (to_f64(fresh.sigma_min) - s64.sigma_min).abs() / s64.sigma_min;
             e.sigma_min = e.sigma_min.max(err);
         }
+        let plane = PlaneJacobian::from_trig(&rt, &Trig::new(&qt));
+        let pt = solve_in_plane(&plane, &xit, &SolverConfig::damped(), &mut ws_plane).unwrap();
+        let fresh_plane =
+            solve_in_plane(&plane, &xit, &SolverConfig::damped(), &mut Workspace::new()).unwrap();
+        // Against the SVD: the blocks start from their own vector (and solve the 2x2 block
+        // exactly), so the f64 solve's two steps from its start are no reference here.
+        let svd = j.singular_values().min();
+        if svd >= 0.05 {
+            let err = (to_f64(fresh_plane.sigma_min) - svd).abs() / svd;
+            e.plane_sigma_min = e.plane_sigma_min.max(err);
+        }
         if s64.quality == Quality::Exact && s64.sigma_min > 0.03 {
-            let err = (st.qdot.map(to_f64) - s64.qdot).amax() / s64.qdot.amax().max(1e-9);
+            let relative =
+                |s: &Joints<T>| (s.map(to_f64) - s64.qdot).amax() / s64.qdot.amax().max(1e-9);
+            let (err, plane_err) = (relative(&st.qdot), relative(&pt.qdot));
             e.ivk_relative = e.ivk_relative.max(err);
+            e.plane_ivk_relative = e.plane_ivk_relative.max(plane_err);
             if s64.sigma_min >= 0.05 {
                 e.ivk_relative_conditioned = e.ivk_relative_conditioned.max(err);
+                e.plane_ivk_relative_conditioned = e.plane_ivk_relative_conditioned.max(plane_err);
                 e.conditioned += 1;
             }
         }
@@ -145,6 +167,8 @@ fn f32_agrees_with_f64_within_the_documented_bounds() {
     assert!(e.ivk_relative < 1e-3, "{e:?}");
     assert!(e.ivk_relative_conditioned < 1e-3, "{e:?}");
     assert!(e.sigma_min < 1e-4, "{e:?}");
+    // f32 solves at the plane's Jacobian by the general form, in frame 0: the same rates.
+    assert_eq!(e.plane_ivk_relative, e.ivk_relative, "{e:?}");
 }
 
 #[test]
@@ -164,6 +188,12 @@ fn fixed_point_agrees_with_f64_within_the_documented_bounds_without_overflow() {
     // unshifted inverse), whose two steps from the start vector converge more slowly than
     // floating point's unshifted ones; its own rounding is far below that.
     assert!(e.sigma_min < 0.05, "{e:?}");
+    // The tracker's solve, on the blocks: the same bounds for the rates; sigma_min within
+    // 1 % of the SVD's from a cold start (0.46 % measured: the 2x2 block is exact, the 3x3
+    // block's start vector close to its smallest eigenvector).
+    assert!(e.plane_ivk_relative_conditioned < 5e-3, "{e:?}");
+    assert!(e.plane_ivk_relative < 0.02, "{e:?}");
+    assert!(e.plane_sigma_min < 0.01, "{e:?}");
 }
 
 /// The scalar functions the kinematics call, through the `Real` trait and the free

@@ -37,6 +37,7 @@ use crate::scalar::{Real, from_f64, is_finite, sqrt, to_f32};
 mod cholesky;
 mod inverse_iteration;
 mod ldl;
+mod planar;
 #[cfg(test)]
 mod tests;
 mod vector;
@@ -45,6 +46,8 @@ use cholesky::Factor;
 use inverse_iteration::smallest_eigenvalue_shifted;
 use ldl::Ldl;
 use vector::{amax, dot};
+
+pub use planar::{solve_each_in_plane, solve_in_plane};
 
 /// xi = J qdot: the tool twist (v, omega) in frame 0 produced by joint rates `qdot`.
 pub fn forward<T: Real>(j: &Jacobian<T>, qdot: &Joints<T>) -> Twist<T> {
@@ -200,6 +203,8 @@ pub struct Workspace<T: Real> {
     // iteration starts from them as they are.
     joint_space: [T; JOINTS],
     task_space: [T; 6],
+    /// The arm plane's 3x3 block's, for (q2, q3, q4) ([`planar`]).
+    arm_plane: [T; 3],
 }
 
 impl<T: Real> Default for Workspace<T> {
@@ -230,9 +235,14 @@ impl<T: Real> Workspace<T> {
             0.24300897128506987,
             0.17961532660200819,
         ];
+        // (0.75, -0.63, -0.17), normalised: over the 3000 in-limit configurations of the
+        // fixed-point test, within 37 degrees of the block's smallest eigenvector (cosine
+        // 0.798 at worst; the first five of JOINT come within 0.033 of orthogonal to it).
+        const ARM_PLANE: [f64; 3] = [0.7544263795743845, -0.633718158842483, -0.17100331270352717];
         Workspace {
             joint_space: JOINT.map(from_f64),
             task_space: TASK.map(from_f64),
+            arm_plane: ARM_PLANE.map(from_f64),
         }
     }
 }
@@ -406,9 +416,61 @@ pub fn solve_each<T: Real, const K: usize>(
     ws: &mut Workspace<T>,
 ) -> Result<[Solution<T>; K], SolveError> {
     const { assert!(K >= 1 && K <= MAX_REQUESTS, "1 to MAX_REQUESTS requests") };
-    // Column-major storage: `cols[c]` is column c of J.
-    let cols: &[[T; 6]; JOINTS] = &j.data.0;
-    let xis: [[T; 6]; K] = requests.map(|xi| xi.data.0[0]);
+    // Column-major storage: `j.data.0[c]` is column c of J.
+    let xis = requests.map(|xi| xi.data.0[0]);
+    solve_columns(&j.data.0, xis, General, config, ws)
+}
+
+/// What the joint-space form may assume of the columns it is given, and the frame their
+/// residuals go back to: a type, so that each form compiles to its own code.
+trait Form<T: Real>: Copy {
+    /// [`joint_space`] for these columns.
+    fn joint_space(
+        self,
+        jw: &[[T; 6]; JOINTS],
+        requests: &[Prepared<T>],
+        cols: &[[T; 6]; JOINTS],
+        config: &SolverConfig<T>,
+        ws: &mut Workspace<T>,
+        rates: &mut [[T; JOINTS]],
+    ) -> Result<(T, T), SolveError>;
+
+    /// A residual in the columns' frame, in frame 0.
+    fn to_frame_0(self, r: [T; 6]) -> [T; 6];
+}
+
+/// Columns in frame 0, assumed nothing of: the full normal matrix.
+#[derive(Debug, Clone, Copy)]
+struct General;
+
+impl<T: Real> Form<T> for General {
+    #[inline(always)]
+    fn joint_space(
+        self,
+        jw: &[[T; 6]; JOINTS],
+        requests: &[Prepared<T>],
+        cols: &[[T; 6]; JOINTS],
+        config: &SolverConfig<T>,
+        ws: &mut Workspace<T>,
+        rates: &mut [[T; JOINTS]],
+    ) -> Result<(T, T), SolveError> {
+        joint_space(jw, requests, cols, config, &mut ws.joint_space, rates)
+    }
+
+    #[inline(always)]
+    fn to_frame_0(self, r: [T; 6]) -> [T; 6] {
+        r
+    }
+}
+
+/// The solve of `xis` on the columns `cols` of J, both in one frame.
+fn solve_columns<T: Real, const K: usize, F: Form<T>>(
+    cols: &[[T; 6]; JOINTS],
+    xis: [[T; 6]; K],
+    form: F,
+    config: &SolverConfig<T>,
+    ws: &mut Workspace<T>,
+) -> Result<[Solution<T>; K], SolveError> {
     let sw = square_root_weights(config, &xis, cols)?;
     let active = config
         .weights
@@ -425,7 +487,7 @@ pub fn solve_each<T: Real, const K: usize>(
     let prepared = xis.map(|x| Prepared::new(x, sw.as_ref()));
     let mut rates = [[T::zero(); JOINTS]; K];
     let (sigma, lambda) = if active >= JOINTS {
-        joint_space(jw, &prepared, cols, config, &mut ws.joint_space, &mut rates)?
+        form.joint_space(jw, &prepared, cols, config, ws, &mut rates)?
     } else {
         task_space(
             jw,
@@ -437,8 +499,9 @@ pub fn solve_each<T: Real, const K: usize>(
             &mut rates,
         )?
     };
+    let conditioning = (sigma, lambda);
     Ok(core::array::from_fn(|k| {
-        prepared[k].solution(rates[k], cols, sw.as_ref(), sigma, lambda, config)
+        prepared[k].solution(rates[k], cols, form, sw.as_ref(), conditioning, config)
     }))
 }
 
@@ -516,13 +579,13 @@ impl<T: Real> Prepared<T> {
 
     /// The solution from the scaled rates the form solved for.
     #[inline(always)]
-    fn solution(
+    fn solution<F: Form<T>>(
         &self,
         scaled: [T; JOINTS],
         cols: &[[T; 6]; JOINTS],
+        form: F,
         sw: Option<&[T; 6]>,
-        sigma: T,
-        lambda: T,
+        (sigma, lambda): (T, T),
         config: &SolverConfig<T>,
     ) -> Solution<T> {
         let qdot = if self.exponent == 0 {
@@ -549,7 +612,7 @@ impl<T: Real> Prepared<T> {
         };
         Solution {
             qdot: Joints::from(qdot),
-            residual: Twist::from(residual),
+            residual: Twist::from(form.to_frame_0(residual)),
             relative_residual,
             sigma_min: sigma,
             damping: lambda,

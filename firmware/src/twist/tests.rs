@@ -14,6 +14,11 @@ fn workspace_start_vectors_are_unit_and_proportional_to_their_seed() {
     for (i, (x, y)) in w.task_space.iter().zip(&v).enumerate() {
         assert!((x - y / n6).abs() < 1e-16, "{i}");
     }
+    let p = [0.75, -0.63, -0.17];
+    let n3 = p.iter().map(|x| x * x).sum::<f64>().sqrt();
+    for (i, (x, y)) in w.arm_plane.iter().zip(&p).enumerate() {
+        assert!((x - y / n3).abs() < 1e-16, "{i}");
+    }
 }
 use crate::jacobian::jacobian;
 use crate::robot::Robot;

@@ -9,9 +9,9 @@
 //! own vector, the 2x2 block's in closed form. One iteration over the whole would let
 //! rounding zero the part of the vector in the block whose eigenvalue is the larger, and
 //! never find that block's again when it became the smaller (nothing couples the blocks to
-//! bring it back). The solution
-//! is the general form's in exact arithmetic (least squares does not depend on the frame;
-//! the tests hold the two together in f64), with the residual turned back into frame 0.
+//! bring it back). The solution is the general form's in exact arithmetic (least squares
+//! does not depend on the frame; the tests hold it to nalgebra's SVD and Cholesky in f64),
+//! with the residual turned back into frame 0.
 
 #![allow(
     clippy::indexing_slicing,
@@ -38,7 +38,7 @@ const PITCH_JOINTS: [usize; 3] = [1, 2, 3];
 const TURN_JOINTS: [usize; 2] = [0, 4];
 
 /// The dot product over `rows`, the only ones where a block's columns are not zero.
-// Out of line: inlined at each of its 19 uses, it took 1.4 KB more of the M0's flash.
+// Out of line: inlined wherever it is used, it took 1.4 KB more of the M0's flash.
 #[inline(never)]
 fn dot_rows<T: Real>(a: &[T; 6], b: &[T; 6], rows: [usize; 3]) -> T {
     T::sum_of_products(rows.map(|r| (a[r], b[r])))
@@ -76,9 +76,9 @@ pub fn solve_in_plane<T: Real>(
 /// residuals in frame 0. Fixed point solves on the blocks; floating point keeps the general
 /// form in frame 0, whose one factor of the whole serves its inverse iteration and its
 /// solve: on the M4F the blocks' own square roots (libm's, in software) and the turns cost
-/// more than the smaller matrices save. So do weights that a turn about z changes (unequal
-/// on vx and vy, or on wx and wy), which couple the blocks. A request or Jacobian that is
-/// not finite is named as in the frame it was solved in.
+/// more than the smaller matrices save. Weights that a turn about z changes (unequal on vx
+/// and vy, or on wx and wy) couple the blocks, and go to the general form too. A request or
+/// Jacobian that is not finite is named as in the frame it was solved in.
 pub fn solve_each_in_plane<T: Real, const K: usize>(
     p: &PlaneJacobian<T>,
     requests: [&Twist<T>; K],

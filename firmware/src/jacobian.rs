@@ -138,31 +138,26 @@ impl<T: Real> PlaneJacobian<T> {
 
     /// A frame-0 twist in the plane: its v and omega turned by -q1 about z.
     pub fn to_plane(&self, xi: &[T; 6]) -> [T; 6] {
-        let (s, c) = (self.s1, self.c1);
-        let turn = |x: T, y: T| {
-            (
-                T::sum_of_products([(c, x), (s, y)]),
-                T::sum_of_products([(c, y), (-s, x)]),
-            )
-        };
-        let (vx, vy) = turn(xi[0], xi[1]);
-        let (wx, wy) = turn(xi[3], xi[4]);
-        [vx, vy, xi[2], wx, wy, xi[5]]
+        turned(xi, self.c1, -self.s1)
     }
 
     /// A twist in the plane, in frame 0: turned back by q1.
     pub fn to_frame_0(&self, xi: &[T; 6]) -> [T; 6] {
-        let (s, c) = (self.s1, self.c1);
-        let turn = |x: T, y: T| {
-            (
-                T::sum_of_products([(c, x), (-s, y)]),
-                T::sum_of_products([(s, x), (c, y)]),
-            )
-        };
-        let (vx, vy) = turn(xi[0], xi[1]);
-        let (wx, wy) = turn(xi[3], xi[4]);
-        [vx, vy, xi[2], wx, wy, xi[5]]
+        turned(xi, self.c1, self.s1)
     }
+}
+
+/// `xi`'s v and omega turned about z by the angle whose cosine and sine are `c` and `s`.
+fn turned<T: Real>(xi: &[T; 6], c: T, s: T) -> [T; 6] {
+    let turn = |x: T, y: T| {
+        (
+            T::sum_of_products([(c, x), (-s, y)]),
+            T::sum_of_products([(s, x), (c, y)]),
+        )
+    };
+    let (vx, vy) = turn(xi[0], xi[1]);
+    let (wx, wy) = turn(xi[3], xi[4]);
+    [vx, vy, xi[2], wx, wy, xi[5]]
 }
 
 /// The Jacobian from precomputed sines and cosines.

@@ -371,16 +371,20 @@ fn first_not_finite<T: Real>(xi: &[T; 6], cols: &[[T; 6]; JOINTS]) -> Result<(),
 /// entry of the normal matrix is a sum of squares of one column (or row) of W^1/2 J, so
 /// it is NaN or infinite when any of them is (squares never cancel), and W^1/2 xi is NaN
 /// or infinite where xi is (0 times infinity is NaN). x * 0 is zero for every finite x and
-/// NaN otherwise: one branch-free sum screens them all. Fixed point is always finite.
-fn screen_inputs<T: Real, const N: usize>(
-    a: &[[T; N]; N],
+/// NaN otherwise: one branch-free sum screens them all. Fixed point is always finite, and
+/// skips it.
+fn screen_inputs<T: Real>(
+    diagonal: impl IntoIterator<Item = T>,
     xw: &[T; 6],
     xi: &[T; 6],
     cols: &[[T; 6]; JOINTS],
 ) -> Result<(), SolveError> {
+    if !wide_range::<T>() {
+        return Ok(());
+    }
     let zero = T::zero();
-    let diagonal = a.iter().enumerate().map(|(i, row)| row[i]);
     let screen = diagonal
+        .into_iter()
         .chain(xw.iter().copied())
         .fold(zero, |acc, v| acc + v * zero);
     if screen == zero {
@@ -388,6 +392,11 @@ fn screen_inputs<T: Real, const N: usize>(
     }
     // Something is not finite (or a finite input overflowed, which is no input error).
     first_not_finite(xi, cols)
+}
+
+/// The diagonal entries of `a`.
+fn diagonal<T: Real, const N: usize>(a: &[[T; N]; N]) -> impl Iterator<Item = T> + '_ {
+    a.iter().enumerate().map(|(i, row)| row[i])
 }
 
 /// Solves J qdot ~= xi in the weighted least-squares sense (damped per `config`).
@@ -674,7 +683,7 @@ fn joint_space<T: Real>(
         }
     }
     for (p, b) in requests.iter().zip(rates.iter_mut()) {
-        screen_inputs(&a, &p.xw, &p.xi, cols)?;
+        screen_inputs(diagonal(&a), &p.xw, &p.xi, cols)?;
         *b = jw.map(|c| dot(&c, &p.xs));
     }
     conditioned_solve(&a, rates, config, v)
@@ -704,7 +713,7 @@ fn task_space<T: Real>(
     }
     let mut ys = [[T::zero(); 6]; MAX_REQUESTS];
     for (p, y) in requests.iter().zip(ys.iter_mut()) {
-        screen_inputs(&a, &p.xw, &p.xi, cols)?;
+        screen_inputs(diagonal(&a), &p.xw, &p.xi, cols)?;
         *y = p.xs;
     }
     let big = (0..6).fold(T::one(), |t, i| t + a[i][i]);

@@ -22,7 +22,7 @@ use super::cholesky::Factor;
 use super::inverse_iteration::smallest_eigenvalue_shifted;
 use super::ldl::Ldl;
 use super::{
-    Form, General, MAX_REQUESTS, Prepared, Solution, SolveError, SolverConfig, Workspace,
+    Form, General, MAX_REQUESTS, Prepared, Solution, SolveError, SolverConfig, Workspace, diagonal,
     screen_inputs, shift_for, sigma_and_damping, solve_columns, wide_range,
 };
 use crate::jacobian::{PlaneJacobian, Twist};
@@ -157,8 +157,7 @@ fn joint_space<T: Real>(
     let mut rp = [[T::zero(); 3]; MAX_REQUESTS];
     let mut rt = [[T::zero(); 2]; MAX_REQUESTS];
     for ((p, bp), bt) in requests.iter().zip(rp.iter_mut()).zip(rt.iter_mut()) {
-        screen_inputs(&pitch, &p.xw, &p.xi, cols)?;
-        screen_inputs(&turn, &p.xw, &p.xi, cols)?;
+        screen_inputs(diagonal(&pitch).chain(diagonal(&turn)), &p.xw, &p.xi, cols)?;
         *bp = PITCH_JOINTS.map(|j| dot_rows(&jw[j], &p.xs, PITCH_ROWS));
         *bt = TURN_JOINTS.map(|j| dot_rows(&jw[j], &p.xs, TURN_ROWS));
     }

@@ -138,8 +138,9 @@ fn serialize_at<M: Serialize + ?Sized>(
     )
 }
 
-/// postcard's `Slice` flavor, but a varint's one to five bytes are stored one by one: a
-/// `memcpy` call for each would cost more than the bytes (a Status has eight varints).
+/// postcard's `Slice` flavor, but a varint's one to five bytes and a float's four are stored
+/// one by one: a `memcpy` call for each would cost more than the bytes (a Status has eight
+/// varints and fourteen floats).
 struct Region<'a> {
     buf: &'a mut [u8],
     len: usize,
@@ -168,7 +169,13 @@ impl postcard::ser_flavors::Flavor for Region<'_> {
             ([o], [a]) => *o = *a,
             ([o0, o1], [a, b]) => (*o0, *o1) = (*a, *b),
             ([o0, o1, o2], [a, b, c]) => (*o0, *o1, *o2) = (*a, *b, *c),
-            (out, data) => out.copy_from_slice(data),
+            (out, data) => match (
+                <&mut [u8; 4]>::try_from(&mut *out),
+                <&[u8; 4]>::try_from(data),
+            ) {
+                (Ok(o), Ok(d)) => *o = *d,
+                _ => out.copy_from_slice(data),
+            },
         }
         self.len = end;
         Ok(())
@@ -235,16 +242,21 @@ const SINGLE_BLOCK: usize = 253;
 /// only remains to turn each zero into the code of the block after it, the code of the
 /// first going in front, at `buf[0]`. No byte moves.
 fn cobs_encode_single_block(buf: &mut [u8], len: usize) -> Option<usize> {
-    let frame = buf.get_mut(..=len)?;
-    // Under a full block every code (one more than its block's data bytes) fits a byte.
-    let mut code_at = 0;
-    for at in 1..frame.len() {
-        if frame.get(at) == Some(&0) {
-            *frame.get_mut(code_at)? = (at - code_at) as u8;
-            code_at = at;
+    let (first, data) = buf.get_mut(..=len)?.split_first_mut()?;
+    // The slot of the open block's code, and that code so far (one more than its block's
+    // data bytes): under a full block every code fits a byte.
+    let mut code_slot = first;
+    let mut code = 1u8;
+    for byte in data.iter_mut() {
+        if *byte == 0 {
+            *code_slot = code;
+            code_slot = byte;
+            code = 1;
+        } else {
+            code = code.wrapping_add(1);
         }
     }
-    *frame.get_mut(code_at)? = (frame.len() - code_at) as u8;
+    *code_slot = code;
     Some(len + 1)
 }
 

@@ -177,6 +177,18 @@ struct IkCache<T: Real> {
     branches: [Option<Branch<T>>; 4],
 }
 
+impl<T: Real> IkCache<T> {
+    /// The cached branches as the IK gave them. Pushed, not collected: `collect` into a
+    /// `heapless::Vec` panics when full (four slots cannot overfill four).
+    fn solutions(&self) -> Solutions<T> {
+        let mut branches = heapless::Vec::new();
+        for b in self.branches.iter().flatten() {
+            let _ = branches.push(*b);
+        }
+        Solutions { branches }
+    }
+}
+
 /// The resolved-rate tracker's rate law at the start of a period, by linearity of the
 /// solve: `nominal` for the reference's twist over one period of motion time, `correction`
 /// for the pose error times the gains.
@@ -260,9 +272,7 @@ impl<T: Real> Tracker<T> {
             translation: c.position,
         };
         let solutions = match &self.ik_cache {
-            Some(k) if k.config == *ik && same_pose(&k.pose, &pose) => Solutions {
-                branches: k.branches.iter().flatten().copied().collect(),
-            },
+            Some(k) if k.config == *ik && same_pose(&k.pose, &pose) => k.solutions(),
             _ => {
                 let solutions = solve_bases(robot, &pose, ik, Bases::WithinLimits)?;
                 let mut branches = [None; 4];
@@ -679,6 +689,27 @@ mod tests {
             both_kinds::<f32>(&spec);
             both_kinds::<Fixed>(&spec);
         }
+    }
+
+    #[test]
+    fn the_ik_cache_gives_back_every_branch_in_order() {
+        // A reachable pose with all four branches (both bases, both elbows).
+        let r = Robot::<f64>::lynx();
+        let q = Joints::from_fn(|i, _| [0.3, 0.4, -0.9, 0.2, 0.1][i]);
+        let pose = crate::fk::tool_pose(&r, &q);
+        let ik = IkConfig::default();
+        let solutions = ik_solve(&r, &pose, &ik).unwrap();
+        assert_eq!(solutions.branches.len(), 4);
+        let mut branches = [None; 4];
+        for (slot, b) in branches.iter_mut().zip(solutions.branches.iter()) {
+            *slot = Some(*b);
+        }
+        let cache = IkCache {
+            pose,
+            config: ik,
+            branches,
+        };
+        assert_eq!(cache.solutions(), solutions);
     }
 
     #[test]

@@ -250,7 +250,7 @@ pub fn run<T: Real>(
     let duration = motion.duration();
     let period = config.period;
     // A bounded count: the motion's duration is validated (<= 600 s) and the period >= 5 ms.
-    let steps_f = (duration / period).ceil();
+    let steps_f = duration.ratio(period).ceil();
     let steps = to_f32(steps_f).clamp(0.0, 1.0e6) as u32;
     let mut previous = *current;
     let mut start = *current;

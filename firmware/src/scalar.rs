@@ -150,6 +150,15 @@ pub trait Real: RealField + Copy {
         self / d
     }
 
+    /// `self / d`, the same bits as `/` wherever `/` gives a value; fixed point saturates
+    /// where `/` would overflow, and at d = 0 (0/0 is 0), where `/` panics
+    /// ([`fixed::ratio`]). For the divisions that must keep `/`'s bits;
+    /// [`quotient`](Real::quotient) is the fast one.
+    #[inline]
+    fn ratio(self, d: Self) -> Self {
+        self / d
+    }
+
     /// Divides each of `values` by `d` in place, the same bits as
     /// [`quotient`](Real::quotient); fixed point takes the divisor's reciprocal once
     /// ([`fixed::Divisor`]).
@@ -355,6 +364,12 @@ where
     #[inline]
     fn quotient(self, d: Self) -> Self {
         Self::from_bits(fixed::quotient::<Self>(self.to_bits(), d.to_bits()))
+    }
+
+    /// `/`'s bits, saturated instead of a panic ([`fixed::ratio`]).
+    #[inline]
+    fn ratio(self, d: Self) -> Self {
+        Self::from_bits(fixed::ratio::<Self>(self.to_bits(), d.to_bits()))
     }
 
     /// One reciprocal for all ([`fixed::Divisor`]).

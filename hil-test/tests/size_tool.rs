@@ -260,6 +260,75 @@ fn soft_double_helpers_are_listed_and_fail_only_under_no_soft_double() {
     assert!(size(&[p(&clean), "--no-soft-double"]).status.success());
 }
 
+/// Symbols as rustc mangles them (v0, and a legacy firmware function).
+const STR_DISPLAY: &str = "_RNvXs1i_NtCseold96UKqg_4core3fmtReNtB6_7Display3fmtB8_";
+const PAD_INTEGRAL: &str = "_RNvMsa_NtCseold96UKqg_4core3fmtNtB5_9Formatter12pad_integral";
+const PANIC_FMT: &str = "_RNvNtCseold96UKqg_4core9panicking9panic_fmt";
+const DIV_BY_ZERO: &str =
+    "_RNvNtNtCseold96UKqg_4core9panicking11panic_const23panic_const_div_by_zero";
+const EXPECT_FAILED: &str = "_RNvNtCseold96UKqg_4core6option13expect_failed";
+const SEAL: &str = "_ZN13lynx_firmware4link5frame4seal17h7d050506a203eb9eE";
+
+/// An image with `linked` is counted as `counted` and passes; under `flag` it fails with
+/// `failure`; an image with `clean` alone passes under the flag and shows `none`.
+fn flag_fails_on_its_functions(
+    test: &str,
+    linked: &[&str],
+    clean: &[&str],
+    flag: &str,
+    counted: &str,
+    none: &str,
+    failure: &str,
+) {
+    let d = dir(test);
+    let elf = d.join("m0.elf");
+    write_elf(&elf, SMALL, linked);
+    let listed = size(&[p(&elf)]);
+    assert!(listed.status.success(), "{}", stdout(&listed));
+    assert!(stdout(&listed).contains(counted), "{}", stdout(&listed));
+    let strict = size(&[p(&elf), flag, "--warn-budgets"]);
+    let out = stdout(&strict);
+    assert!(!strict.status.success(), "{out}");
+    assert!(out.contains(failure), "{out}");
+    let clean_elf = d.join("clean.elf");
+    write_elf(&clean_elf, SMALL, clean);
+    let passed = size(&[p(&clean_elf), flag]);
+    assert!(passed.status.success(), "{}", stdout(&passed));
+    assert!(stdout(&passed).contains(none), "{}", stdout(&passed));
+}
+
+#[test]
+fn core_fmt_code_is_counted_and_fails_only_under_no_formatting() {
+    // `core::panicking::panic_fmt`, the panic entry, is not formatting, nor is a firmware
+    // function.
+    flag_fails_on_its_functions(
+        "formatting",
+        &["main", STR_DISPLAY, PAD_INTEGRAL, PANIC_FMT, SEAL],
+        &["main", PANIC_FMT, SEAL],
+        "--no-formatting",
+        "; formatting: 2 functions;",
+        "; formatting: none;",
+        "FAIL m0: core::fmt code linked (--no-formatting): \
+         <&str as core::fmt::Display>::fmt, <core::fmt::Formatter>::pad_integral",
+    );
+}
+
+#[test]
+fn panic_code_is_counted_and_fails_only_under_no_panics() {
+    // `core::option::expect_failed` calls `panic_fmt` but is not `core::panicking`'s own,
+    // nor is a firmware function.
+    flag_fails_on_its_functions(
+        "panics",
+        &["main", PANIC_FMT, DIV_BY_ZERO, EXPECT_FAILED, SEAL],
+        &["main", STR_DISPLAY, SEAL],
+        "--no-panics",
+        "; panics: 2 functions;",
+        "; formatting: 1 function; panics: none;",
+        "FAIL m0: core::panicking code linked (--no-panics): \
+         core::panicking::panic_const::panic_const_div_by_zero, core::panicking::panic_fmt",
+    );
+}
+
 #[test]
 fn snapshot_update_round_trips_and_an_unchanged_image_passes() {
     let d = dir("update");

@@ -764,7 +764,7 @@ impl<T: Real> Firmware<T> {
             running.tracker = Tracker::new(Self::tracker_kind(&loaded.options), self.q_cmd);
         }
         if let Some(d) = running.decel {
-            let step = self.period / from_f32(STOP_TIME);
+            let step = self.period.ratio(from_f32(STOP_TIME));
             let next = d - step;
             if next <= from_f64(1e-3) {
                 running.decel = None;

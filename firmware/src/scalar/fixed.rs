@@ -379,6 +379,24 @@ pub fn reciprocal<T: FracBits>(x: i32) -> i32 {
     if x < 0 { -magnitude } else { magnitude }
 }
 
+/// n/d of the bits of two fixed-point numbers, in the same format, as the fixed crate's `/`
+/// computes it (`(n << FRAC) / d` in 64 bits, truncated toward zero) wherever that does not
+/// overflow; saturated where it does, and for d = 0 (0/0 is 0), where `/` panics. For the
+/// few divisions off the tick's path that keep `/`'s exact bits (a motion's step count, its
+/// approach's duration, a stop's step): [`quotient`] is the fast one.
+pub fn ratio<T: FracBits>(n: i32, d: i32) -> i32 {
+    if d == 0 {
+        return match n {
+            0 => 0,
+            n if n > 0 => i32::MAX,
+            _ => i32::MIN,
+        };
+    }
+    // |n 2^FRAC| < 2^62, so the quotient cannot overflow i64 (wrapping_div only differs
+    // from `/` at i64::MIN / -1).
+    saturate((i64::from(n) << T::FRAC).wrapping_div(i64::from(d)))
+}
+
 /// n/d of the bits of two fixed-point numbers, in the same format, rounded to nearest and
 /// saturated (also for d = 0, where `/` would panic; 0/0 is 0): |d| normalised to E in
 /// [1, 2) for `recip_q30`, then one exact 64-bit product with n and a shift.
@@ -741,6 +759,32 @@ mod tests {
     /// Exact reference: the rational n 2^frac / d, rounded to nearest, in f64 from i128.
     fn exact_quotient(n: i32, d: i32, frac: u32) -> f64 {
         (i128::from(n) << frac) as f64 / d as f64
+    }
+
+    #[test]
+    fn ratio_gives_the_bits_of_slash_and_saturates_where_it_would_fail() {
+        let mut seed = 5u64;
+        for i in 0..200_000 {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1);
+            // Quotients in range: a numerator below the divisor times 2^15 (I16F16).
+            let d = (seed as i32) | 1;
+            let n = if i % 2 == 0 {
+                (seed >> 40) as i32 - (1 << 23)
+            } else {
+                ((seed >> 32) as i32) >> 2
+            };
+            let (x, y) = (FixedI16F16::from_bits(n), FixedI16F16::from_bits(d));
+            if let Some(q) = x.0.checked_div(y.0) {
+                assert_eq!(ratio::<FixedI16F16>(n, d), q.to_bits(), "{n} / {d}");
+            }
+        }
+        assert_eq!(ratio::<FixedI16F16>(3 << 16, 2 << 16), 3 << 15);
+        assert_eq!(ratio::<FixedI16F16>(-7, 2 << 16), -3);
+        assert_eq!(ratio::<FixedI16F16>(1 << 30, 1), i32::MAX);
+        assert_eq!(ratio::<FixedI16F16>(-(1 << 30), 1), i32::MIN);
+        assert_eq!(ratio::<FixedI16F16>(1, 0), i32::MAX);
+        assert_eq!(ratio::<FixedI16F16>(-1, 0), i32::MIN);
+        assert_eq!(ratio::<FixedI16F16>(0, 0), 0);
     }
 
     #[test]

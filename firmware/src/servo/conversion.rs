@@ -31,7 +31,8 @@ const Q16: f32 = 65536.0;
 /// nearest (halves up, as `roundf` rounds positive pulses): the fixed-point path of
 /// [`clamp_round`], in integers.
 fn round_q16(us_q16: i64, min: u16, max: u16) -> u16 {
-    let c = us_q16.clamp(i64::from(min) << 16, i64::from(max) << 16);
+    // `max` and `min`, not `clamp`, whose check of its bounds is a panic site.
+    let c = us_q16.max(i64::from(min) << 16).min(i64::from(max) << 16);
     ((c + 0x8000) >> 16) as u16
 }
 

@@ -24,15 +24,17 @@ pub(super) fn scaling<T: Real>(scaling: TimeScaling, tau: T, d: T) -> (T, T) {
             let vmax = from_f64::<T>(4.0 / 3.0);
             if x < q {
                 let s = vmax * x * x / (from_f64::<T>(2.0) * q);
-                (s, vmax * x / q / d)
+                // `quotient` where the divisor is not a constant, as in the quintic: no
+                // 64-bit division (in fixed point) and no panic site.
+                (s, (vmax * x / q).quotient(d))
             } else if x > T::one() - q {
                 let r = T::one() - x;
                 (
                     T::one() - vmax * r * r / (from_f64::<T>(2.0) * q),
-                    vmax * r / q / d,
+                    (vmax * r / q).quotient(d),
                 )
             } else {
-                (vmax * (x - q / from_f64::<T>(2.0)), vmax / d)
+                (vmax * (x - q / from_f64::<T>(2.0)), vmax.quotient(d))
             }
         }
         TimeScaling::Step => {

@@ -443,8 +443,9 @@ impl<T: Real> Motion<T> {
         // A quintic's peak rate is 1.875 times its mean.
         let mut duration = from_f64::<T>(0.1);
         for i in 0..JOINTS {
-            let t =
-                from_f64::<T>(1.875) * (to[i] - from[i]).abs() / (fraction * robot.max_speed[i]);
+            // `ratio`: `/`'s bits without its panic (the speed is validated positive).
+            let t = (from_f64::<T>(1.875) * (to[i] - from[i]).abs())
+                .ratio(fraction * robot.max_speed[i]);
             if t > duration {
                 duration = t;
             }

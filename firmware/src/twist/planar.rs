@@ -29,10 +29,15 @@ use crate::jacobian::{PlaneJacobian, Twist};
 use crate::robot::JOINTS;
 use crate::scalar::{Real, half, to_f32};
 
-/// The rows each block acts on: (vx, vz, wy) for (q2, q3, q4), then (vy, wx, wz) for
-/// (q1, q5).
-const PITCH_ROWS: [usize; 3] = [0, 2, 4];
-const TURN_ROWS: [usize; 3] = [1, 3, 5];
+/// The rows a block acts on, every other one: (vx, vz, wy) for (q2, q3, q4), then
+/// (vy, wx, wz) for (q1, q5).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Rows {
+    /// Rows 0, 2 and 4.
+    Pitch,
+    /// Rows 1, 3 and 5.
+    Turn,
+}
 /// The joints of each block.
 const PITCH_JOINTS: [usize; 3] = [1, 2, 3];
 const TURN_JOINTS: [usize; 2] = [0, 4];
@@ -40,15 +45,21 @@ const TURN_JOINTS: [usize; 2] = [0, 4];
 /// The dot product over `rows`, the only ones where a block's columns are not zero.
 // Out of line: inlined wherever it is used, it took 1.4 KB more of the M0's flash.
 #[inline(never)]
-fn dot_rows<T: Real>(a: &[T; 6], b: &[T; 6], rows: [usize; 3]) -> T {
-    T::sum_of_products(rows.map(|r| (a[r], b[r])))
+fn dot_rows<T: Real>(a: &[T; 6], b: &[T; 6], rows: Rows) -> T {
+    // The first row from a two-way choice: its rows are then known to be in range, and
+    // the indexing has no bounds check (a panic site) left.
+    let r = match rows {
+        Rows::Pitch => 0,
+        Rows::Turn => 1,
+    };
+    T::sum_of_products([(a[r], b[r]), (a[r + 2], b[r + 2]), (a[r + 4], b[r + 4])])
 }
 
 /// A block of the normal matrix: `joints`' weighted columns dotted over `rows`.
 fn block<T: Real, const N: usize>(
     jw: &[[T; 6]; JOINTS],
     joints: [usize; N],
-    rows: [usize; 3],
+    rows: Rows,
 ) -> [[T; N]; N] {
     let mut a = [[T::zero(); N]; N];
     for r in 0..N {
@@ -152,14 +163,14 @@ fn joint_space<T: Real>(
     v: &mut [T; 3],
     rates: &mut [[T; JOINTS]],
 ) -> Result<(T, T), SolveError> {
-    let pitch = block(jw, PITCH_JOINTS, PITCH_ROWS);
-    let turn = block(jw, TURN_JOINTS, TURN_ROWS);
+    let pitch = block(jw, PITCH_JOINTS, Rows::Pitch);
+    let turn = block(jw, TURN_JOINTS, Rows::Turn);
     let mut rp = [[T::zero(); 3]; MAX_REQUESTS];
     let mut rt = [[T::zero(); 2]; MAX_REQUESTS];
     for ((p, bp), bt) in requests.iter().zip(rp.iter_mut()).zip(rt.iter_mut()) {
         screen_inputs(diagonal(&pitch).chain(diagonal(&turn)), &p.xw, &p.xi, cols)?;
-        *bp = PITCH_JOINTS.map(|j| dot_rows(&jw[j], &p.xs, PITCH_ROWS));
-        *bt = TURN_JOINTS.map(|j| dot_rows(&jw[j], &p.xs, TURN_ROWS));
+        *bp = PITCH_JOINTS.map(|j| dot_rows(&jw[j], &p.xs, Rows::Pitch));
+        *bt = TURN_JOINTS.map(|j| dot_rows(&jw[j], &p.xs, Rows::Turn));
     }
     let n = requests.len().min(MAX_REQUESTS);
     let blocks = Blocks {

@@ -1,5 +1,6 @@
 //! A board's firmware image as its ELF file says: the sections that take flash and RAM, the
-//! functions linked (for soft double-precision helpers), read with the `object` crate. The
+//! functions linked (for soft double-precision helpers, `core::fmt` code and panics), read
+//! with the `object` crate. The
 //! QEMU port reads the statics and the flash it reports; `lynx-hil size` checks budgets.
 
 use std::path::{Component, Path, PathBuf};
@@ -79,6 +80,12 @@ pub struct Image {
     pub sections: Sections,
     /// Soft-double-precision helper symbols present, sorted, without repeats.
     pub soft_double: Vec<String>,
+    /// `core::fmt` functions present (see [`is_formatting`]), demangled without their hash,
+    /// sorted, without repeats.
+    pub formatting: Vec<String>,
+    /// `core::panicking` functions present (see [`is_panicking`]), demangled without their
+    /// hash, sorted, without repeats.
+    pub panicking: Vec<String>,
     /// Non-empty allocated sections outside the layout above (name, bytes): not counted.
     pub uncounted: Vec<(String, u64)>,
 }
@@ -128,6 +135,24 @@ pub fn is_soft_double(name: &str) -> bool {
         return rest.starts_with('d') || rest.starts_with("cd") || rest.ends_with("2d");
     }
     SOFT_DOUBLE_GENERIC.contains(&name)
+}
+
+/// True when the demangled symbol `name` (without its hash) is `core::fmt` code: a function
+/// of the module or a method of one of its types (`<core::fmt::Formatter>::pad_integral`),
+/// or an implementation of one of its traits (`<u32 as core::fmt::Display>::fmt`, and the
+/// firmware's own `Display` impls). A firmware that never prints links it only
+/// through panic sites whose messages take arguments (index out of range, `expect`).
+pub fn is_formatting(name: &str) -> bool {
+    name.starts_with("core::fmt::")
+        || name.starts_with("<core::fmt::")
+        || name.contains(" as core::fmt::")
+}
+
+/// True when the demangled symbol `name` (without its hash) is one of `core::panicking`'s
+/// functions (`panic_fmt`, `panic_bounds_check`, `panic_const::panic_const_div_by_zero`...):
+/// every panic passes through one, so an image without them has no panic site.
+pub fn is_panicking(name: &str) -> bool {
+    name.starts_with("core::panicking::")
 }
 
 /// The name of the image in `path`: its file stem, prefixed by `<triple>/` when the path
@@ -235,11 +260,26 @@ pub fn read_image(path: &Path) -> Result<Image, ReadError> {
         .collect();
     soft.sort();
     soft.dedup();
+    let functions: Vec<String> = file
+        .symbols()
+        .filter(|sym| sym.kind() == object::SymbolKind::Text)
+        .filter_map(|sym| sym.name().ok())
+        .filter_map(|raw| rustc_demangle::try_demangle(raw).ok())
+        .map(|d| format!("{d:#}"))
+        .collect();
+    let named = |keep: fn(&str) -> bool| {
+        let mut names: Vec<String> = functions.iter().filter(|n| keep(n)).cloned().collect();
+        names.sort();
+        names.dedup();
+        names
+    };
     Ok(Image {
         name: image_name(path),
         path: path.to_path_buf(),
         sections: s,
         soft_double: soft,
+        formatting: named(is_formatting),
+        panicking: named(is_panicking),
         uncounted,
     })
 }

@@ -52,7 +52,16 @@ pub struct SizeArgs {
     /// Fail when an image links any soft-double-precision helper.
     #[arg(long)]
     pub no_soft_double: bool,
-    /// Report budget misses without failing (snapshot growth and soft double still fail):
+    /// Fail when an image links any `core::fmt` code (the firmware never prints: such code
+    /// comes with a panic site whose message takes arguments).
+    #[arg(long)]
+    pub no_formatting: bool,
+    /// Fail when an image links any `core::panicking` function: then some code in it can
+    /// panic.
+    #[arg(long)]
+    pub no_panics: bool,
+    /// Report budget misses without failing (snapshot growth, soft double, formatting and
+    /// panics still fail):
     /// for CI while an image is over a budget it is meant to reach.
     #[arg(long)]
     pub warn_budgets: bool,
@@ -313,6 +322,7 @@ pub fn check(
         for (name, bytes) in &i.uncounted {
             let _ = write!(r.text, "; {name} {bytes} B allocated, not counted");
         }
+        formatting_and_panics(args, i, &mut r);
         if i.soft_double.is_empty() {
             r.text.push_str("; soft double: none\n");
         } else {
@@ -330,6 +340,40 @@ pub fn check(
         compare(args, images, path, snap, margin, &mut r);
     }
     r
+}
+
+/// The image's `core::fmt` and `core::panicking` functions, counted on its line (named in
+/// full when their flag makes them fail).
+fn formatting_and_panics(args: &SizeArgs, i: &Image, r: &mut SizeReport) {
+    for (what, names, flag, fails) in [
+        (
+            "formatting",
+            &i.formatting,
+            "--no-formatting",
+            args.no_formatting,
+        ),
+        ("panics", &i.panicking, "--no-panics", args.no_panics),
+    ] {
+        if names.is_empty() {
+            let _ = write!(r.text, "; {what}: none");
+            continue;
+        }
+        let n = names.len();
+        let noun = if n == 1 { "function" } else { "functions" };
+        let _ = write!(r.text, "; {what}: {n} {noun}");
+        if fails {
+            let module = if what == "panics" {
+                "core::panicking"
+            } else {
+                "core::fmt"
+            };
+            r.failures.push(format!(
+                "{}: {module} code linked ({flag}): {}",
+                i.name,
+                names.join(", ")
+            ));
+        }
+    }
 }
 
 fn compare(

@@ -1,6 +1,6 @@
 //! UART0 on GP0 (TX) / GP1 (RX) at 115200 baud, 8N1, polled.
 
-use embedded_io::{Read, Write};
+use embedded_io::Read;
 use lynx_board::SerialLine;
 use rp2040_hal::fugit::{HertzU32, RateExtU32};
 use rp2040_hal::gpio::bank0::{Gpio0, Gpio1};
@@ -50,7 +50,11 @@ impl SerialLine for UartLine {
 
     /// Sends `bytes`, waiting for room.
     fn write_all(&mut self, bytes: &[u8]) {
-        // Writing to the RP2040 UART cannot fail: the error type only exists for reads.
-        let _ = self.uart.write_all(bytes);
+        // A byte at a time through the HAL's blocking write, which cannot fail: a longer
+        // write slices its buffer by what each attempt took, a panic site that links
+        // `core::fmt`; over one byte the slicing is provably in range.
+        for &b in bytes {
+            self.uart.write_full_blocking(&[b]);
+        }
     }
 }

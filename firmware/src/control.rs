@@ -26,7 +26,9 @@ use core::fmt;
 use nalgebra::Vector3;
 
 use crate::fk::{Pose, Trig, tool_pose_from_trig};
-use crate::ik::{Bases, Branch, IkConfig, IkError, Solutions, solve as ik_solve, solve_bases};
+use crate::ik::{
+    Bases, Branch, IkConfig, IkError, nearest_within_limits, solve as ik_solve, solve_bases,
+};
 use crate::jacobian::{PlaneJacobian, Twist};
 use crate::orientation::rotation_error;
 use crate::robot::{JOINTS, Joints, Robot};
@@ -177,18 +179,6 @@ struct IkCache<T: Real> {
     branches: [Option<Branch<T>>; 4],
 }
 
-impl<T: Real> IkCache<T> {
-    /// The cached branches as the IK gave them. Pushed, not collected: `collect` into a
-    /// `heapless::Vec` panics when full (four slots cannot overfill four).
-    fn solutions(&self) -> Solutions<T> {
-        let mut branches = heapless::Vec::new();
-        for b in self.branches.iter().flatten() {
-            let _ = branches.push(*b);
-        }
-        Solutions { branches }
-    }
-}
-
 /// The resolved-rate tracker's rate law at the start of a period, by linearity of the
 /// solve: `nominal` for the reference's twist over one period of motion time, `correction`
 /// for the pose error times the gains.
@@ -271,23 +261,24 @@ impl<T: Real> Tracker<T> {
             rotation: c.rotation,
             translation: c.position,
         };
-        let solutions = match &self.ik_cache {
-            Some(k) if k.config == *ik && same_pose(&k.pose, &pose) => k.solutions(),
-            _ => {
+        // One path for both: a pose solved anew fills the cache, and the nearest branch is
+        // searched where the cache keeps it.
+        let cache = match &mut self.ik_cache {
+            Some(k) if k.config == *ik && same_pose(&k.pose, &pose) => k,
+            entry => {
                 let solutions = solve_bases(robot, &pose, ik, Bases::WithinLimits)?;
                 let mut branches = [None; 4];
                 for (slot, b) in branches.iter_mut().zip(solutions.branches.iter()) {
                     *slot = Some(*b);
                 }
-                self.ik_cache = Some(IkCache {
+                entry.insert(IkCache {
                     pose,
                     config: *ik,
                     branches,
-                });
-                solutions
+                })
             }
         };
-        match solutions.nearest_within_limits(&self.q) {
+        match nearest_within_limits(cache.branches.iter().flatten(), &self.q) {
             Ok(b) => Ok(b.q),
             Err(_) => Ok(ik_solve(robot, &pose, ik)?
                 .nearest_within_limits(&self.q)?
@@ -691,36 +682,9 @@ mod tests {
         }
     }
 
-    #[test]
-    fn the_ik_cache_gives_back_every_branch_in_order() {
-        // A reachable pose with all four branches (both bases, both elbows).
-        let r = Robot::<f64>::lynx();
-        let q = Joints::from_fn(|i, _| [0.3, 0.4, -0.9, 0.2, 0.1][i]);
-        let pose = crate::fk::tool_pose(&r, &q);
-        let ik = IkConfig::default();
-        let solutions = ik_solve(&r, &pose, &ik).unwrap();
-        assert_eq!(solutions.branches.len(), 4);
-        let mut branches = [None; 4];
-        for (slot, b) in branches.iter_mut().zip(solutions.branches.iter()) {
-            *slot = Some(*b);
-        }
-        let cache = IkCache {
-            pose,
-            config: ik,
-            branches,
-        };
-        assert_eq!(cache.solutions(), solutions);
-    }
-
-    #[test]
-    fn a_pose_only_reachable_outside_the_limits_is_refused_as_the_full_ik_refuses_it() {
-        // The base 0.05 rad past its upper limit, the back base's 1.7 rad past the lower:
-        // no branch fits, none is even solved within the base's limits, and the error
-        // names the closest violation among all four branches.
-        let r = Robot::<f64>::lynx();
-        let q = Joints::from_fn(|i, _| [1.45, 0.3, -0.2, 0.1, 0.0][i]);
-        let pose = crate::fk::tool_pose(&r, &q);
-        let sample = Sample::Cartesian(CartesianSample {
+    /// A Cartesian sample at rest at `pose`.
+    fn still_at(pose: &Pose<f64>) -> Sample<f64> {
+        Sample::Cartesian(CartesianSample {
             position: pose.translation,
             velocity: Vector3::zeros(),
             euler: crate::orientation::Euler {
@@ -731,7 +695,44 @@ mod tests {
             euler_rates: Vector3::zeros(),
             rotation: pose.rotation,
             omega: Vector3::zeros(),
-        });
+        })
+    }
+
+    #[test]
+    fn the_ik_cache_holds_every_branch_the_ik_gives_in_order() {
+        // A reachable pose with both elbows on each base; the tracker solves the base
+        // within joint 1's limits (the front one).
+        let r = Robot::<f64>::lynx();
+        let q = Joints::from_fn(|i, _| [0.3, 0.4, -0.9, 0.2, 0.1][i]);
+        let pose = crate::fk::tool_pose(&r, &q);
+        let ik = IkConfig::default();
+        let want = solve_bases(&r, &pose, &ik, Bases::WithinLimits).unwrap();
+        assert_eq!(want.branches.len(), 2);
+        let sample = still_at(&pose);
+        let mut tr = Tracker::new(TrackerKind::FeedForward, q);
+        let first = tr.joints_of(&r, &sample, &ik).unwrap();
+        let cached: std::vec::Vec<_> = tr
+            .ik_cache
+            .unwrap()
+            .branches
+            .into_iter()
+            .flatten()
+            .collect();
+        assert_eq!(cached, want.branches.as_slice());
+        // From the cache, the same joints: the branch nearest to those commanded.
+        assert_eq!(tr.joints_of(&r, &sample, &ik).unwrap(), first);
+        assert_eq!(first, want.nearest_within_limits(&q).unwrap().q);
+    }
+
+    #[test]
+    fn a_pose_only_reachable_outside_the_limits_is_refused_as_the_full_ik_refuses_it() {
+        // The base 0.05 rad past its upper limit, the back base's 1.7 rad past the lower:
+        // no branch fits, none is even solved within the base's limits, and the error
+        // names the closest violation among all four branches.
+        let r = Robot::<f64>::lynx();
+        let q = Joints::from_fn(|i, _| [1.45, 0.3, -0.2, 0.1, 0.0][i]);
+        let pose = crate::fk::tool_pose(&r, &q);
+        let sample = still_at(&pose);
         let ik = IkConfig::default();
         let mut tr = Tracker::new(TrackerKind::FeedForward, q);
         let want = ik_solve(&r, &pose, &ik)

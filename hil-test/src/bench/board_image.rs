@@ -1,7 +1,7 @@
 //! A board's firmware image as its ELF file says: the sections that take flash and RAM, the
 //! functions linked (for soft double-precision helpers, `core::fmt` code and panics), read
-//! with the `object` crate. The
-//! QEMU port reads the statics and the flash it reports; `lynx-hil size` checks budgets.
+//! with the `object` crate. The QEMU port reads the statics and the flash it reports;
+//! `lynx-hil size` checks budgets.
 
 use std::path::{Component, Path, PathBuf};
 

@@ -345,14 +345,21 @@ pub fn check(
 /// The image's `core::fmt` and `core::panicking` functions, counted on its line (named in
 /// full when their flag makes them fail).
 fn formatting_and_panics(args: &SizeArgs, i: &Image, r: &mut SizeReport) {
-    for (what, names, flag, fails) in [
+    for (what, module, names, flag, fails) in [
         (
             "formatting",
+            "core::fmt",
             &i.formatting,
             "--no-formatting",
             args.no_formatting,
         ),
-        ("panics", &i.panicking, "--no-panics", args.no_panics),
+        (
+            "panics",
+            "core::panicking",
+            &i.panicking,
+            "--no-panics",
+            args.no_panics,
+        ),
     ] {
         if names.is_empty() {
             let _ = write!(r.text, "; {what}: none");
@@ -362,11 +369,6 @@ fn formatting_and_panics(args: &SizeArgs, i: &Image, r: &mut SizeReport) {
         let noun = if n == 1 { "function" } else { "functions" };
         let _ = write!(r.text, "; {what}: {n} {noun}");
         if fails {
-            let module = if what == "panics" {
-                "core::panicking"
-            } else {
-                "core::fmt"
-            };
             r.failures.push(format!(
                 "{}: {module} code linked ({flag}): {}",
                 i.name,

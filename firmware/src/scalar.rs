@@ -96,6 +96,15 @@ pub trait Real: RealField + Copy {
         Self::one() / self
     }
 
+    /// `(sqrt(self), 1 / sqrt(self))`, what a Cholesky pivot needs: [`Real::root`], then
+    /// [`Real::reciprocal`] of it by default; fixed point takes both from one inverse root
+    /// ([`fixed::root_and_reciprocal`]).
+    #[inline]
+    fn root_and_reciprocal(self) -> (Self, Self) {
+        let root = self.root();
+        (root, root.reciprocal())
+    }
+
     /// The k with |self| 2^k in [1/2, 1) (0 for zero or a non-finite value). By halving or
     /// doubling by default; fixed point counts its bits.
     fn unit_exponent(self) -> i32 {
@@ -332,6 +341,14 @@ where
     #[inline]
     fn reciprocal(self) -> Self {
         Self::from_bits(fixed::reciprocal::<Self>(self.to_bits()))
+    }
+
+    /// The root with [`Real::root`]'s bits, the reciprocal that of the exact root: within
+    /// half a unit in the last place plus a relative 4e-8 ([`fixed::root_and_reciprocal`]).
+    #[inline]
+    fn root_and_reciprocal(self) -> (Self, Self) {
+        let (root, reciprocal) = fixed::root_and_reciprocal::<Self>(self.to_bits());
+        (Self::from_bits(root), Self::from_bits(reciprocal))
     }
 
     /// Counted from the bits ([`fixed::unit_exponent`]).

@@ -512,10 +512,10 @@ pub fn atan2<T: FracBits>(y: i32, x: i32) -> i32 {
     if y < 0 { -angle } else { angle }
 }
 
-/// sqrt(v) in Q30 for v in Q30 in [0.5, 2): y = 1/sqrt(v) from a quadratic estimate on
-/// [1, 2) (minimax, relative error 3.2e-3; on [0.5, 1) taken at 2v and scaled by sqrt 2),
-/// two Newton steps (1.5e-5, 3.5e-10), then v y. Within 4e-8 of sqrt(v).
-fn sqrt_q30(v: i32) -> i32 {
+/// 1/sqrt(v) in Q30 for v in Q30 in [0.5, 2): a quadratic estimate on [1, 2) (minimax,
+/// relative error 3.2e-3; on [0.5, 1) taken at 2v and scaled by sqrt 2), then two Newton
+/// steps (1.5e-5, 3.5e-10).
+fn inverse_sqrt_q30(v: i32) -> i32 {
     const C0: i32 = q30(1.579_638_646_176_256_8);
     const C1: i32 = q30(-0.730_513_694_303_172);
     const C2: i32 = q30(0.147_687_375_897_001_65);
@@ -531,15 +531,19 @@ fn sqrt_q30(v: i32) -> i32 {
         let t = mul30(mul30(v, y), y);
         y += mul30(y, (ONE - t) >> 1);
     }
-    mul30(v, y)
+    y
 }
 
-/// sqrt(u / 2^frac) in `frac` fractional bits, rounded (`frac` <= 30): u is normalised by
-/// an even power of two into v in [0.5, 2) (Q30) for [`sqrt_q30`].
-fn sqrt_frac(u: u32, frac: u32) -> u32 {
-    if u == 0 {
-        return 0;
-    }
+/// sqrt(v) in Q30 for v in Q30 in [0.5, 2): v [`inverse_sqrt_q30`]. Within 4e-8 of
+/// sqrt(v).
+fn sqrt_q30(v: i32) -> i32 {
+    mul30(v, inverse_sqrt_q30(v))
+}
+
+/// A nonzero u with `frac` fractional bits (`frac` <= 30) as `(v, h)` for [`sqrt_q30`]:
+/// v in Q30 in [0.5, 2) with sqrt(u 2^frac) = sqrt(v / 2^30) 2^h. u is normalised by an
+/// even power of two (its lowest bit dropped when that takes a step down).
+fn root_normalised(u: u32, frac: u32) -> (i32, u32) {
     // u 2^s in [2^30, 2^31), or one step lower so that 30 + frac - s is even.
     let s0 = leading_zeros(u) as i32 - 1;
     let s = if (30 + frac as i32 - s0) % 2 == 0 {
@@ -548,14 +552,27 @@ fn sqrt_frac(u: u32, frac: u32) -> u32 {
         s0 - 1
     };
     let v = if s >= 0 { u << s } else { u >> 1 } as i32;
-    // sqrt(u 2^frac) = sqrt(v) 2^((30 + frac - s) / 2), and sqrt(v) is in Q30.
-    let root = sqrt_q30(v) as u32;
-    let shift = (30 - (30 + frac as i32 - s) / 2) as u32;
+    (v, ((30 + frac as i32 - s) / 2) as u32)
+}
+
+/// `x / 2^shift` rounded to nearest (`shift` < 32).
+#[inline(always)]
+fn rounded_shift(x: u32, shift: u32) -> u32 {
     if shift == 0 {
-        root
+        x
     } else {
-        (root + (1 << (shift - 1))) >> shift
+        (x + (1 << (shift - 1))) >> shift
     }
+}
+
+/// sqrt(u / 2^frac) in `frac` fractional bits, rounded (`frac` <= 30), by [`sqrt_q30`] on
+/// u normalised ([`root_normalised`]).
+fn sqrt_frac(u: u32, frac: u32) -> u32 {
+    if u == 0 {
+        return 0;
+    }
+    let (v, h) = root_normalised(u, frac);
+    rounded_shift(sqrt_q30(v) as u32, 30 - h)
 }
 
 /// Square root of the bits of a fixed-point number, in the same format; zero for x <= 0.
@@ -570,6 +587,36 @@ pub fn sqrt<T: FracBits>(x: i32) -> i32 {
         return 0;
     }
     sqrt_frac(x as u32, T::FRAC) as i32
+}
+
+/// sqrt(x) and 1/sqrt(x) of the bits of a fixed-point number, in the same format: what a
+/// Cholesky pivot needs, from one inverse square root (a [`reciprocal`] of the root would
+/// cost as much again). `(0, i32::MAX)` for x <= 0, as `reciprocal(sqrt(x))` gives.
+///
+/// The root has [`sqrt`]'s bits. The reciprocal is that of the exact root, not of the
+/// rounded one: within half a unit in the last place plus a relative 4e-8, saturated at the
+/// largest value.
+pub fn root_and_reciprocal<T: FracBits>(x: i32) -> (i32, i32) {
+    if x <= 0 {
+        return (0, i32::MAX);
+    }
+    let (v, h) = root_normalised(x as u32, T::FRAC);
+    let y = inverse_sqrt_q30(v);
+    let root = rounded_shift(mul30(v, y) as u32, 30 - h) as i32;
+    // 2^(2 FRAC) / sqrt(x 2^FRAC) = y 2^(2 FRAC - h - 30).
+    let shift = 30 + h as i32 - 2 * T::FRAC as i32;
+    let reciprocal = if shift >= 0 {
+        rounded_shift(y as u32, shift as u32) as i32
+    } else {
+        // y < 2^31 / sqrt 2: one doubling can overflow, two always do.
+        let up = (-shift) as u32;
+        if up >= 2 || y > i32::MAX >> 1 {
+            i32::MAX
+        } else {
+            y << up
+        }
+    };
+    (root, reciprocal)
 }
 
 /// sqrt(a^2 + b^2) of the bits of two fixed-point numbers, in the same format, saturated at
@@ -1086,6 +1133,37 @@ mod tests {
         assert_eq!(sqrt::<FixedI16F16>(-5), 0);
         assert_eq!(sqrt::<FixedI16F16>(4 << 16), 2 << 16);
         assert_eq!(sqrt::<FixedI16F16>(1 << 16), 1 << 16);
+    }
+
+    #[test]
+    fn root_and_reciprocal_are_sqrts_bits_and_within_half_an_ulp_and_4e_8_of_its_reciprocal() {
+        fn check<T: FracBits>(bits: i32) {
+            let (root, reciprocal) = root_and_reciprocal::<T>(bits);
+            assert_eq!(root, sqrt::<T>(bits), "{bits} {}", T::FRAC);
+            let scale = (1u64 << T::FRAC) as f64;
+            let want = scale / (bits as f64 / scale).sqrt();
+            if want >= i32::MAX as f64 {
+                assert_eq!(reciprocal, i32::MAX, "{bits} {}", T::FRAC);
+            } else {
+                assert!(
+                    (reciprocal as f64 - want).abs() < 0.5 + 4e-8 * want,
+                    "{bits} {}: {reciprocal} vs {want}",
+                    T::FRAC
+                );
+            }
+        }
+        for bits in (1..i32::MAX - 4999).step_by(4999).chain(1..100_000) {
+            check::<FixedI16F16>(bits);
+            check::<simba::scalar::FixedI11F21>(bits);
+            check::<FixedI8F24>(bits);
+            check::<simba::scalar::FixedI17F15>(bits);
+        }
+        assert_eq!(root_and_reciprocal::<FixedI16F16>(0), (0, i32::MAX));
+        assert_eq!(root_and_reciprocal::<FixedI16F16>(-5), (0, i32::MAX));
+        assert_eq!(
+            root_and_reciprocal::<FixedI16F16>(4 << 16),
+            (2 << 16, 1 << 15)
+        );
     }
 
     #[test]

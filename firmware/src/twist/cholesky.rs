@@ -9,7 +9,7 @@
     reason = "static nalgebra matrices and fixed-size arrays indexed by constants or by loops over their own dimensions: cannot panic"
 )]
 
-use crate::scalar::{Real, sqrt};
+use crate::scalar::Real;
 
 /// A Cholesky factor L L^T = a + shift I of a symmetric N x N matrix, on plain arrays: the
 /// fixed-point path (and the floating-point fallback), where square-root pivots keep every
@@ -46,14 +46,13 @@ impl<T: Real, const N: usize> Factor<T, N> {
             if !(d > T::zero()) {
                 return false;
             }
-            let ljj = sqrt(d);
+            let (ljj, r) = d.root_and_reciprocal();
             // A pivot is at least the smallest eigenvalue of a + shift I: the shift (1e-4,
             // see `shift_for`) in the inverse iteration, and with adaptive damping
             // sigma^2 + lambda^2 >= min(threshold, max)^2 (4e-4 by default) in the solve,
             // so 1 / l_jj stays within 100, inside the fixed-point range. Undamped least
             // squares near its singular tolerance saturates here (fixed point's reciprocal
             // does not trap), as its joint rates would anyway.
-            let r = ljj.reciprocal();
             l[j][j] = ljj;
             inv_diag[j] = r;
             for i in j + 1..N {

@@ -115,15 +115,17 @@ pub fn r0<T: Real>() -> Matrix3<T> {
 /// R0 Rx(theta) Ry(phi) Rz(psi) from the sines and cosines of the three angles: the seed's
 /// Euler parametrisation of the tool orientation (its equation 3, checked in the tests).
 pub fn euler_rotation<T: Real>(st: T, ct: T, sp: T, cp: T, ss: T, cs: T) -> Matrix3<T> {
+    // `times` is `*` (the same bits) without the M0's 64-bit multiply calls: a few of these
+    // rotations a tick. The negations stay on the factor, where `*` had them.
     Matrix3::new(
-        -ct * sp * cs + st * ss,
-        ct * sp * ss + st * cs,
-        ct * cp,
-        -ct * ss - st * sp * cs,
-        st * sp * ss - ct * cs,
-        cp * st,
-        cp * cs,
-        -cp * ss,
+        (-ct).times(sp).times(cs) + st.times(ss),
+        ct.times(sp).times(ss) + st.times(cs),
+        ct.times(cp),
+        (-ct).times(ss) - st.times(sp).times(cs),
+        st.times(sp).times(ss) - ct.times(cs),
+        cp.times(st),
+        cp.times(cs),
+        (-cp).times(ss),
         sp,
     )
 }

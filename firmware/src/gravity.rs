@@ -223,18 +223,19 @@ impl<T: Real> Gravity<T> {
         // points along (s2, c2) in (forward, up) and its square along (-c2, s2); the forearm
         // along (c23, -s23), square (s23, c23); the hand the same at q2 + q3 + q4.
         let (u, f, h) = (&self.upper_arm, &self.forearm, &self.hand);
-        let elbow = robot.a2 * s2;
-        let wrist = elbow + robot.a3 * c23;
-        let tool = wrist + robot.d5 * c234;
-        let upper_x = u.along * s2 - u.offset * c2;
-        let fore_x = f.along * c23 + f.offset * s23;
-        let hand_x = h.along * c234 + h.offset * s234;
+        // `times`: `*`'s bits, without the M0's 64-bit multiply calls (once a tick).
+        let elbow = robot.a2.times(s2);
+        let wrist = elbow + robot.a3.times(c23);
+        let tool = wrist + robot.d5.times(c234);
+        let upper_x = u.along.times(s2) - u.offset.times(c2);
+        let fore_x = f.along.times(c23) + f.offset.times(s23);
+        let hand_x = h.along.times(c234) + h.offset.times(s234);
         // Each joint carries the moments of everything beyond it about its own axis.
-        let at_wrist = h.newtons * hand_x + self.payload * (tool - wrist);
+        let at_wrist = h.newtons.times(hand_x) + self.payload.times(tool - wrist);
         let beyond_wrist = h.newtons + self.payload;
-        let at_elbow = f.newtons * fore_x + at_wrist + beyond_wrist * (wrist - elbow);
+        let at_elbow = f.newtons.times(fore_x) + at_wrist + beyond_wrist.times(wrist - elbow);
         let beyond_elbow = f.newtons + beyond_wrist;
-        let at_shoulder = u.newtons * upper_x + at_elbow + beyond_elbow * elbow;
+        let at_shoulder = u.newtons.times(upper_x) + at_elbow + beyond_elbow.times(elbow);
         let mut tau = Joints::zeros();
         for (slot, value) in tau
             .iter_mut()

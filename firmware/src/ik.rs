@@ -306,14 +306,15 @@ pub fn solve_bases<T: Real>(
     // direction comes from both horizontal parts, added with a common sign (the approach
     // may point back towards the base) and the approach scaled by a3, so that q1 stays well
     // conditioned when the wrist centre nears the base axis. With both vertical (wrist over
-    // the base) any q1 works: 0 is chosen.
-    let (ah_x, ah_y) = (a[0] * robot.a3, a[1] * robot.a3);
-    let sgn = if w[0] * ah_x + w[1] * ah_y < T::zero() {
+    // the base) any q1 works: 0 is chosen. (`times` below: `*`'s bits, without the M0's
+    // 64-bit multiply calls; the tracker solves this once a tick.)
+    let (ah_x, ah_y) = (a[0].times(robot.a3), a[1].times(robot.a3));
+    let sgn = if w[0].times(ah_x) + w[1].times(ah_y) < T::zero() {
         -T::one()
     } else {
         T::one()
     };
-    let (vx, vy) = (w[0] + sgn * ah_x, w[1] + sgn * ah_y);
+    let (vx, vy) = (w[0] + sgn.times(ah_x), w[1] + sgn.times(ah_y));
     let on_axis: T = from_f64(1e-6);
     let q1_front = if hypot(vx, vy) > on_axis {
         atan2(vy, vx)
@@ -333,8 +334,8 @@ pub fn solve_bases<T: Real>(
             limit: to_f32(config.orientation_tolerance),
         });
     }
-    let radial = w[0] * c1 + w[1] * s1;
-    let d2 = radial * radial + h * h;
+    let radial = w[0].times(c1) + w[1].times(s1);
+    let d2 = radial.times(radial) + h.times(h);
     let dist = sqrt(d2);
     if dist > outer + config.reach_tolerance {
         return Err(IkError::Unreachable {
@@ -346,10 +347,10 @@ pub fn solve_bases<T: Real>(
             distance: to_f32(dist - inner),
         });
     }
-    let s3 = (a2 * a2 + a3 * a3 - d2)
-        .quotient(from_f64::<T>(2.0) * a2 * a3)
+    let s3 = (a2.times(a2) + a3.times(a3) - d2)
+        .quotient(from_f64::<T>(2.0).times(a2).times(a3))
         .clamp(-T::one(), T::one());
-    let c3_abs = sqrt(T::one() - s3 * s3);
+    let c3_abs = sqrt(T::one() - s3.times(s3));
     // What depends on the elbow alone, computed once for both bases: q3, and the angle
     // the forearm makes with the shoulder-to-wrist line. Elbow straight: up and down
     // coincide, and one is kept.
@@ -358,7 +359,7 @@ pub fn solve_bases<T: Real>(
             Elbow::Up => c3_abs,
             Elbow::Down => -c3_abs,
         };
-        (elbow, atan2(s3, c3), atan2(a3 * c3, a2 - a3 * s3))
+        (elbow, atan2(s3, c3), atan2(a3.times(c3), a2 - a3.times(s3)))
     });
     let elbows = if c3_abs.is_zero() {
         &elbows[..1]
@@ -375,8 +376,8 @@ pub fn solve_bases<T: Real>(
             continue;
         }
         // In the flipped base the arm's radial axis points the other way.
-        let rad = radial * sign;
-        let ar = (a[0] * c1 + a[1] * s1) * sign;
+        let rad = radial.times(sign);
+        let ar = (a[0].times(c1) + a[1].times(s1)).times(sign);
         let q234 = atan2(-a[2], ar);
         let (s234, c234) = q234.sincos();
         let (sq1, cq1) = q1.sincos();

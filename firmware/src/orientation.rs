@@ -24,7 +24,7 @@ use core::fmt;
 use nalgebra::{Matrix3, Vector3};
 
 use crate::fk::euler_rotation;
-use crate::scalar::{Real, atan2, from_f64, hypot, to_f32};
+use crate::scalar::{Real, atan2, from_f64, hypot, matrix_product, to_f32};
 
 /// Euler angles of the tool orientation (rad).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -130,7 +130,7 @@ pub fn euler_rates<T: Real>(
 /// The rotation vector e with `exp([e]x) R = R_ref`: the orientation error in frame 0, so that
 /// omega = K e turns R towards R_ref. Accurate for every angle up to pi.
 pub fn rotation_error<T: Real>(r_ref: &Matrix3<T>, r: &Matrix3<T>) -> Vector3<T> {
-    let m = r_ref * r.transpose();
+    let m = matrix_product(r_ref, &r.transpose());
     let vee = Vector3::new(
         m[(2, 1)] - m[(1, 2)],
         m[(0, 2)] - m[(2, 0)],

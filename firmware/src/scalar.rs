@@ -12,7 +12,7 @@
     reason = "`!(x > 0)` is true for NaN as well: the negation is the point"
 )]
 
-use nalgebra::RealField;
+use nalgebra::{RealField, SMatrix};
 
 /// A scalar the firmware can compute in: nalgebra's `RealField`, by value, plus the few
 /// operations whose library versions do not suit every target.
@@ -535,6 +535,16 @@ pub fn half<T: Real>() -> T {
     T::one() / two::<T>()
 }
 
+/// `a * b`, each product by [`Real::times`] and summed in order: `*`'s bits (fixed-point
+/// sums are exact), without fixed point's 64-bit multiply calls on the M0.
+#[inline]
+pub fn matrix_product<T: Real, const R: usize, const K: usize, const C: usize>(
+    a: &SMatrix<T, R, K>,
+    b: &SMatrix<T, K, C>,
+) -> SMatrix<T, R, C> {
+    SMatrix::from_fn(|i, j| (0..K).fold(T::zero(), |acc, k| acc + a[(i, k)].times(b[(k, j)])))
+}
+
 /// Four-quadrant arctangent that only ever evaluates `atan` on a ratio in [-1, 1], so it
 /// neither overflows nor loses precision in fixed point. `atan2(0, 0) = 0`.
 #[inline]
@@ -617,6 +627,29 @@ pub fn is_finite<T: Real>(x: T) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn matrix_product_gives_the_bits_of_star() {
+        use nalgebra::{Matrix3, Vector3};
+        let mut seed = 11u64;
+        let mut next = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1);
+            // Rotation-sized entries, in [-1, 1].
+            Fixed::from_bits(((seed >> 33) as i32 >> 9) - (1 << 21))
+        };
+        for _ in 0..2_000 {
+            let a = Matrix3::<Fixed>::from_fn(|_, _| next());
+            let b = Matrix3::<Fixed>::from_fn(|_, _| next());
+            let v = Vector3::<Fixed>::from_fn(|_, _| next());
+            assert_eq!(matrix_product(&a, &b.transpose()), a * b.transpose());
+            assert_eq!(matrix_product(&a, &v), a * v);
+        }
+        let (a, b) = (
+            Matrix3::new(1.0f32, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0),
+            Matrix3::identity(),
+        );
+        assert_eq!(matrix_product(&a, &b), a);
+    }
 
     fn sin_cos_error(x: f32) -> f64 {
         let (s, c) = sin_cos_f32(x);

@@ -1,7 +1,7 @@
 //! The firmware state machine through its byte interfaces only: frames in, frames and
 //! SSC-32 bytes out.
 
-use lynx_firmware::firmware::{Firmware, STOP_TIME};
+use lynx_firmware::firmware::{Firmware, STOP_TIME, TRACKING_LIMIT};
 use lynx_firmware::link::{
     Check, Decoder, Envelope, Fault, LoadOptions, MAX_FRAME_LEN, NackReason, NotExecutedReason,
     PROTOCOL_VERSION, QueryKind, Reply, Request, RequestKind, ScalarKind, State, Tracker, encode,
@@ -437,6 +437,46 @@ fn feedback_before_the_first_move_is_adopted_as_the_starting_position() {
     let Reply::Status(s) = r[0] else { panic!() };
     assert!((s.q_cmd[2] + 0.3).abs() < 1e-6);
     assert!(b.servo.is_empty(), "outputs stay off until a move");
+}
+
+#[test]
+fn tracking_faults_past_its_limit_naming_the_joint_and_not_within_it() {
+    let mut b = Bench::new();
+    b.load(seed_line());
+    b.request(Request::Start);
+    let mut last = b.tick();
+    for _ in 0..79 {
+        last = b.tick();
+    }
+    let Some(Reply::Status(s)) = last.last().copied() else {
+        panic!("{last:?}")
+    };
+    let mut feedback_off_by = |offset: f32| {
+        let mut q = s.q_cmd;
+        q[1] += offset;
+        b.seq += 1;
+        let env = Envelope {
+            id: 0,
+            request: Request::Tick {
+                seq: b.seq,
+                feedback: Some(q),
+            },
+        };
+        b.poll(&Bench::frame(&env));
+        b.fw.fault()
+    };
+    // The servos were sent q_cmd led by a few milliseconds: within 0.02 rad of it here.
+    assert_eq!(feedback_off_by(TRACKING_LIMIT - 0.03), None);
+    let Some(Fault::Tracking {
+        joint,
+        error,
+        limit,
+    }) = feedback_off_by(TRACKING_LIMIT + 0.03)
+    else {
+        panic!("{:?}", b.fw.fault())
+    };
+    assert_eq!((joint, limit), (1, TRACKING_LIMIT));
+    assert!((error - (TRACKING_LIMIT + 0.03)).abs() < 0.02, "{error}");
 }
 
 #[test]

@@ -46,7 +46,7 @@ use crate::servo::{
     Servos,
 };
 use crate::stopwatch::{Clock, Phase, PhaseCosts, Stopwatch};
-use crate::trajectory::Motion;
+use crate::trajectory::{MAX_ANGLE, Motion};
 
 mod requests;
 
@@ -672,26 +672,29 @@ impl<T: Real> Firmware<T> {
             } else if !self.outputs_on {
                 // Power-up: the servos are limp; start from where the arm is. Bounded on the
                 // wire first: a fixed-point scalar overflows converting a huge finite angle.
-                let fb = fb
-                    .map(|x| x.clamp(-crate::trajectory::MAX_ANGLE, crate::trajectory::MAX_ANGLE));
+                let fb = fb.map(|x| x.clamp(-MAX_ANGLE, MAX_ANGLE));
                 let q = Joints::from_fn(|i, _| from_f32(fb.get(i).copied().unwrap_or(0.0)));
                 self.q_cmd = self.robot.clamp_to_limits(&q);
             } else if self.state == State::Running {
                 // A servo that stalls, goes limp or is blocked by something the firmware
                 // does not know about shows as feedback straying from what was sent.
-                let limit = TRACKING_LIMIT;
-                let worst = fb
+                // Compared in the scalar (f32 arithmetic is software on a core without an FPU),
+                // bounded first as above; the fault reports the error as measured.
+                let bound = |x: f32| x.clamp(-MAX_ANGLE, MAX_ANGLE);
+                let (joint, error) = fb
                     .iter()
                     .zip(self.servo_q.iter())
                     .enumerate()
-                    .map(|(j, (&m, &c))| (j, (m - to_f32(c)).abs()))
-                    .fold((0, 0.0f32), |a, b| if b.1 > a.1 { b } else { a });
-                if worst.1 > limit {
+                    .map(|(j, (&m, &c))| (j, (from_f32::<T>(bound(m)) - c).abs()))
+                    .fold((0, T::zero()), |a, b| if b.1 > a.1 { b } else { a });
+                if error > from_f32(TRACKING_LIMIT) {
+                    let measured = fb.get(joint).copied().unwrap_or(0.0);
+                    let sent = self.servo_q.get(joint).copied().map_or(0.0, to_f32);
                     self.enter_fault(
                         Fault::Tracking {
-                            joint: worst.0 as u8,
-                            error: worst.1,
-                            limit,
+                            joint: joint as u8,
+                            error: (measured - sent).abs(),
+                            limit: TRACKING_LIMIT,
                         },
                         host,
                         servo,

@@ -203,6 +203,12 @@ fn wire_joints<T: Real>(q: &Joints<T>) -> [f32; JOINTS] {
     core::array::from_fn(|i| q.get(i).copied().map(to_f32).unwrap_or(0.0))
 }
 
+/// A feedback angle in the scalar, bounded to the wire's angle range first: a fixed-point
+/// scalar overflows converting a huge finite angle.
+fn feedback_angle<T: Real>(x: f32) -> T {
+    from_f32(x.clamp(-MAX_ANGLE, MAX_ANGLE))
+}
+
 impl<T: Real> Firmware<T> {
     /// A firmware for `robot` that believes the servos are calibrated as `calibration`.
     pub fn new(
@@ -670,22 +676,19 @@ impl<T: Real> Firmware<T> {
                     );
                 }
             } else if !self.outputs_on {
-                // Power-up: the servos are limp; start from where the arm is. Bounded on the
-                // wire first: a fixed-point scalar overflows converting a huge finite angle.
-                let fb = fb.map(|x| x.clamp(-MAX_ANGLE, MAX_ANGLE));
-                let q = Joints::from_fn(|i, _| from_f32(fb.get(i).copied().unwrap_or(0.0)));
+                // Power-up: the servos are limp; start from where the arm is.
+                let q = Joints::from_fn(|i, _| feedback_angle(fb.get(i).copied().unwrap_or(0.0)));
                 self.q_cmd = self.robot.clamp_to_limits(&q);
             } else if self.state == State::Running {
                 // A servo that stalls, goes limp or is blocked by something the firmware
                 // does not know about shows as feedback straying from what was sent.
-                // Compared in the scalar (f32 arithmetic is software on a core without an FPU),
-                // bounded first as above; the fault reports the error as measured.
-                let bound = |x: f32| x.clamp(-MAX_ANGLE, MAX_ANGLE);
+                // Compared in the scalar (f32 arithmetic is software on a core without an FPU);
+                // the fault reports the error as measured.
                 let (joint, error) = fb
                     .iter()
                     .zip(self.servo_q.iter())
                     .enumerate()
-                    .map(|(j, (&m, &c))| (j, (from_f32::<T>(bound(m)) - c).abs()))
+                    .map(|(j, (&m, &c))| (j, (feedback_angle::<T>(m) - c).abs()))
                     .fold((0, T::zero()), |a, b| if b.1 > a.1 { b } else { a });
                 if error > from_f32(TRACKING_LIMIT) {
                     let measured = fb.get(joint).copied().unwrap_or(0.0);

@@ -21,8 +21,8 @@ use std::collections::HashMap;
 
 use lynx_firmware::firmware::Firmware;
 use lynx_firmware::link::{
-    Aabb, Configuration, Decoder, Envelope, KeepOut, LoadOptions, MAX_FRAME_LEN, PROTOCOL_VERSION,
-    QueryKind, Reply, Request, ScalarKind, State, Tracker, encode,
+    Aabb, Configuration, Decoder, Envelope, Fault, KeepOut, LoadOptions, MAX_FRAME_LEN,
+    PROTOCOL_VERSION, QueryKind, Reply, Request, ScalarKind, State, Tracker, encode,
 };
 use lynx_firmware::motion::{
     CartesianWaypoint, JointWaypoint, MotionSpec, Orientation, Pitch, Roll, TimeScaling,
@@ -1163,6 +1163,42 @@ fn huge_finite_feedback_before_the_first_move_is_clamped_in_every_scalar() {
         assert!(
             (q[0] - lower).abs() < 1e-4 && (q[1] - upper).abs() < 1e-4,
             "{q:?}"
+        );
+    }
+    f.finish().unwrap();
+    d.finish().unwrap();
+}
+
+#[test]
+fn huge_finite_feedback_while_running_is_a_tracking_fault_in_every_scalar() {
+    // Compared in the scalar: in fixed point, -1e30 rad saturates on conversion to the
+    // type's most negative value, from which the command (joint 1 has moved forward)
+    // cannot be subtracted unless the feedback is bounded first.
+    let steps: Vec<Step> = [Step::Send(vec![
+        Request::Load {
+            motion: MotionSpec::JointVelocity {
+                qdot: [0.1, 0.0, 0.0, 0.0, 0.0],
+                max_duration: 2.0,
+            },
+            options: LoadOptions::default(),
+        },
+        Request::Start,
+    ])]
+    .into_iter()
+    .chain(tick_steps(10))
+    .chain([Step::Tick {
+        advance: 1,
+        feedback: Some([-1e30, 0.0, 0.0, 0.0, 0.0]),
+    }])
+    .collect();
+    let mut f = Bench::<Fixed>::new(ScalarKind::Fixed, 1e-4);
+    f.steps(&steps).unwrap();
+    let mut d = Bench::<f64>::new(ScalarKind::F64, 1e-6);
+    d.steps(&steps).unwrap();
+    for fault in [f.fw.fault(), d.fw.fault()] {
+        assert!(
+            matches!(fault, Some(Fault::Tracking { joint: 0, error, .. }) if error > 1e29),
+            "{fault:?}"
         );
     }
     f.finish().unwrap();

@@ -9,7 +9,7 @@ use clap::{Args, Parser, Subcommand};
 use lynx_hil::bench::choice::FirmwareArgs;
 #[cfg(unix)]
 use lynx_hil::tools::virtual_ssc32;
-use lynx_hil::tools::{calibrate, drive, kin, realtime, size};
+use lynx_hil::tools::{calibrate, drive, kin, profile, realtime, size};
 use lynx_hil::{scenario, suite, sweep};
 
 /// Lynx arm firmware, tested in the loop against a physics plant.
@@ -39,6 +39,14 @@ enum Command {
     Bench(realtime::BenchArgs),
     /// Section sizes of firmware ELF images against flash/RAM budgets and a size snapshot.
     Size(size::SizeArgs),
+    /// Where a board's instructions go, by function, from QEMU's log of a run.
+    ///
+    /// Record the run with one log line per instruction, e.g.
+    /// `LYNX_QEMU_ARGS="-singlestep -d exec,nochain -D trace.log" lynx-hil run --firmware
+    /// qemu-m0 SCENARIO`, then give the log and the image: each call of `--within` (the
+    /// firmware's poll, one per tick) is a window, and the table gives each function's
+    /// instructions and calls per window, the compiler's helpers charged to their callers.
+    Profile(profile::ProfileArgs),
     /// Drive a real arm on an SSC-32U over a serial port, after the twin passes the scenario.
     ///
     /// The scenario runs first in the digital twin (plant and virtual SSC-32, the same
@@ -245,6 +253,9 @@ fn main() -> ExitCode {
         Some(Command::VirtualSsc32(args)) => virtual_ssc32::run(args).map(|()| ExitCode::SUCCESS),
         Some(Command::Size(args)) => {
             size::run(args).and_then(|(text, code)| out(&text).map(|()| code))
+        }
+        Some(Command::Profile(args)) => {
+            profile::run(args).and_then(|(text, code)| out(&text).map(|()| code))
         }
     };
     match result {

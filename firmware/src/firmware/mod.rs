@@ -48,7 +48,10 @@ use crate::servo::{
 use crate::stopwatch::{Clock, Phase, PhaseCosts, Stopwatch};
 use crate::trajectory::{MAX_ANGLE, Motion};
 
+mod byte_sink;
 mod requests;
+
+pub use byte_sink::{ByteSink, SinkFull, TxBuffer};
 
 /// Time a Stop takes to bring the motion's time scale from full to zero (s).
 pub const STOP_TIME: f32 = 0.25;
@@ -59,6 +62,8 @@ pub const AT_START: f32 = 1e-3;
 /// Largest joint feedback error from the last target sent before a [`Fault::Tracking`] (rad):
 /// about 3 periods at the speed limits, far beyond the servos' normal lag.
 pub const TRACKING_LIMIT: f32 = 0.15;
+/// The longest SSC-32 command the firmware sends (a limp of all 32 channels, 151 bytes).
+const MAX_SERVO_COMMAND_LEN: usize = 160;
 /// Replies kept to answer a retransmitted request without acting twice.
 pub const REMEMBERED_REPLIES: usize = 4;
 
@@ -79,30 +84,6 @@ impl Answered {
             Answered::Ack => Reply::Ack { id },
             Answered::Nack(reason) => Reply::Nack { id, reason },
         }
-    }
-}
-
-/// Where the firmware writes bytes: the host port or the servo port.
-pub trait ByteSink {
-    /// Writes all of `bytes` or nothing.
-    fn write_bytes(&mut self, bytes: &[u8]) -> Result<(), SinkFull>;
-}
-
-/// A [`ByteSink`] had no room for the whole write.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct SinkFull;
-
-impl fmt::Display for SinkFull {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str("byte sink full: the write did not fit")
-    }
-}
-
-impl core::error::Error for SinkFull {}
-
-impl<const N: usize> ByteSink for heapless::Vec<u8, N> {
-    fn write_bytes(&mut self, bytes: &[u8]) -> Result<(), SinkFull> {
-        self.extend_from_slice(bytes).map_err(|_| SinkFull)
     }
 }
 
@@ -344,14 +325,9 @@ impl<T: Real> Firmware<T> {
 
     fn send(&mut self, reply: &Reply, host: &mut impl ByteSink) {
         let back = self.stopwatch.enter(Phase::WireOut);
-        let mut buf = [0u8; MAX_REPLY_FRAME_LEN];
-        match encode(reply, &mut buf) {
-            Ok(n) => {
-                if host.write_bytes(buf.get(..n).unwrap_or(&[])).is_err() {
-                    self.stats.dropped_writes = self.stats.dropped_writes.saturating_add(1);
-                }
-            }
-            Err(_) => self.stats.dropped_writes = self.stats.dropped_writes.saturating_add(1),
+        let written = host.write_in_place::<MAX_REPLY_FRAME_LEN>(|room| encode(reply, room).ok());
+        if written.is_err() {
+            self.stats.dropped_writes = self.stats.dropped_writes.saturating_add(1);
         }
         self.stopwatch.enter(back);
     }
@@ -379,16 +355,15 @@ impl<T: Real> Firmware<T> {
         self.nack(id, kind, reason, host);
     }
 
+    // Out of line: one copy of the SSC-32 writer, not one specialised for each command.
+    #[inline(never)]
     fn servo_write(&mut self, cmd: &ServoCommand<'_>, servo: &mut impl ByteSink) {
         let back = self.stopwatch.enter(Phase::WireOut);
-        let mut buf = [0u8; 160];
-        match cmd.encode(&mut buf) {
-            Ok(n) => {
-                if servo.write_bytes(buf.get(..n).unwrap_or(&[])).is_err() {
-                    self.stats.dropped_writes = self.stats.dropped_writes.saturating_add(1);
-                }
-            }
-            Err(_) => self.stats.dropped_writes = self.stats.dropped_writes.saturating_add(1),
+        if servo
+            .write_in_place::<MAX_SERVO_COMMAND_LEN>(|room| cmd.encode(room).ok())
+            .is_err()
+        {
+            self.stats.dropped_writes = self.stats.dropped_writes.saturating_add(1);
         }
         self.stopwatch.enter(back);
     }

@@ -13,7 +13,7 @@
 //! halting, for a board that stops another way (QEMU's boards exit the emulator).
 #![no_std]
 
-use lynx_firmware::firmware::{Firmware, InitError};
+use lynx_firmware::firmware::{Firmware, InitError, TxBuffer};
 use lynx_firmware::link::ScalarKind;
 use lynx_firmware::lockstep::one_line::{
     AnswerCache, LineDecoder, Request, request_frame_len, write_answer, write_panic,
@@ -111,8 +111,9 @@ pub fn run_one_line<T: Real, L: SerialLine, C: CycleClock>(
     let mut fresh = true;
     let mut decoder = LineDecoder::<REQUEST_FRAME_CAPACITY>::new();
     let mut cache = AnswerCache::new();
-    let mut host_out: heapless::Vec<u8, HOST_TX_CAPACITY> = heapless::Vec::new();
-    let mut servo_out: heapless::Vec<u8, SERVO_TX_CAPACITY> = heapless::Vec::new();
+    // The firmware encodes its frames straight into these (`ByteSink::write_in_place`).
+    let mut host_out: TxBuffer<HOST_TX_CAPACITY> = TxBuffer::new();
+    let mut servo_out: TxBuffer<SERVO_TX_CAPACITY> = TxBuffer::new();
     loop {
         // Noise and spoilt frames are dropped: the bench sends its request again.
         let Some(Ok(frame)) = decoder.push(line.read_byte()) else {
@@ -120,7 +121,13 @@ pub fn run_one_line<T: Real, L: SerialLine, C: CycleClock>(
         };
         if let Some(again) = cache.replay(&frame) {
             // The output buffers still hold what that answer carried.
-            send_answer(&mut line, frame.seq, again, &host_out, &servo_out);
+            send_answer(
+                &mut line,
+                frame.seq,
+                again,
+                host_out.as_slice(),
+                servo_out.as_slice(),
+            );
             continue;
         }
         let Ok(request) = Request::parse(frame.body) else {
@@ -157,7 +164,13 @@ pub fn run_one_line<T: Real, L: SerialLine, C: CycleClock>(
             }
         };
         cache.remember(&frame, answer);
-        send_answer(&mut line, frame.seq, answer, &host_out, &servo_out);
+        send_answer(
+            &mut line,
+            frame.seq,
+            answer,
+            host_out.as_slice(),
+            servo_out.as_slice(),
+        );
     }
 }
 
@@ -167,8 +180,8 @@ fn period<T: Real, C: CycleClock>(
     firmware: &mut Firmware<T>,
     clock: &C,
     host: &[u8],
-    host_out: &mut heapless::Vec<u8, HOST_TX_CAPACITY>,
-    servo_out: &mut heapless::Vec<u8, SERVO_TX_CAPACITY>,
+    host_out: &mut TxBuffer<HOST_TX_CAPACITY>,
+    servo_out: &mut TxBuffer<SERVO_TX_CAPACITY>,
 ) -> ToBench {
     host_out.clear();
     servo_out.clear();

@@ -166,7 +166,8 @@ pub struct Tracker<T: Real> {
     /// and the feed-forward tracker needs its joints again (nearest to a new reference).
     ik_cache: Option<IkCache<T>>,
     /// The reference the last period's target was computed from, with its motion time:
-    /// the next period starts at that time and needs it again.
+    /// the next period starts at that time and needs it again (borrowed from here, not
+    /// copied out).
     next_reference: Option<(T, Sample<T>)>,
 }
 
@@ -247,8 +248,11 @@ impl<T: Real> Tracker<T> {
     /// time is taken from the cache: the same pose, tolerances and robot (a tracker serves
     /// one robot) give the same branches. Only the branches whose base angle is within its
     /// limits are solved, and all of them when none of those fits, for the error.
+    // Over the fields it touches, not `&mut self`: the step and the target call it with
+    // the sample borrowed where the tracker keeps it.
     fn joints_of(
-        &mut self,
+        ik_cache: &mut Option<IkCache<T>>,
+        q: &Joints<T>,
         robot: &Robot<T>,
         sample: &Sample<T>,
         ik: &IkConfig<T>,
@@ -263,7 +267,7 @@ impl<T: Real> Tracker<T> {
         };
         // One path for both: a pose solved anew fills the cache, and the nearest branch is
         // searched where the cache keeps it.
-        let cache = match &mut self.ik_cache {
+        let cache = match ik_cache {
             Some(k) if k.config == *ik && same_pose(&k.pose, &pose) => k,
             entry => {
                 let solutions = solve_bases(robot, &pose, ik, Bases::WithinLimits)?;
@@ -278,11 +282,9 @@ impl<T: Real> Tracker<T> {
                 })
             }
         };
-        match nearest_within_limits(cache.branches.iter().flatten(), &self.q) {
+        match nearest_within_limits(cache.branches.iter().flatten(), q) {
             Ok(b) => Ok(b.q),
-            Err(_) => Ok(ik_solve(robot, &pose, ik)?
-                .nearest_within_limits(&self.q)?
-                .q),
+            Err(_) => Ok(ik_solve(robot, &pose, ik)?.nearest_within_limits(q)?.q),
         }
     }
 
@@ -319,15 +321,27 @@ impl<T: Real> Tracker<T> {
         motion.sample(t).map_err(ControlError::Trajectory)
     }
 
-    /// The reference at the tracker's motion time: the one the last period's target came
-    /// from when it is that time's (a period that failed after its target is not).
-    fn reference_now(&mut self, motion: &Motion<T>) -> Result<Sample<T>, ControlError> {
-        match self.next_reference.take() {
-            Some((tau, sample)) if same(tau, self.tau) => {
-                debug_assert_eq!(Ok(sample), self.reference(motion, tau), "another motion");
+    /// The reference at the tracker's motion time, where the tracker keeps it: the one the
+    /// last period's target came from when it is that time's (a period that failed after
+    /// its target is not), else sampled now. Borrowed, not moved: a sample is up to 100
+    /// bytes, and each copy a `memcpy` call.
+    fn reference_now<'a>(
+        next_reference: &'a mut Option<(T, Sample<T>)>,
+        tau: T,
+        motion: &Motion<T>,
+    ) -> Result<&'a Sample<T>, ControlError> {
+        if !matches!(next_reference, Some((kept, _)) if same(*kept, tau)) {
+            *next_reference = None;
+        }
+        match next_reference {
+            Some((_, sample)) => {
+                debug_assert_eq!(Ok(*sample), motion.sample(tau), "another motion");
                 Ok(sample)
             }
-            _ => self.reference(motion, self.tau),
+            None => {
+                let sample = motion.sample(tau).map_err(ControlError::Trajectory)?;
+                Ok(&next_reference.insert((tau, sample)).1)
+            }
         }
     }
 
@@ -341,17 +355,17 @@ impl<T: Real> Tracker<T> {
         config: &ControlConfig<T>,
     ) -> Result<Command<T>, ControlError> {
         let dt = config.period;
-        let now = self.reference_now(motion)?;
+        let ramp = self.ramp(motion, config);
+        let now = Self::reference_now(&mut self.next_reference, self.tau, motion)?;
         let step = motion.is_step();
         // 1. The nominal joint rate at the current motion time, and the conditioning.
         // The resolved-rate tracker linearises at the joints commanded so far, and solves
         // its predictor's correction there in the same solve.
         let mut predictor = None;
-        let (qdot_nominal, sigma, quality) = match (&now, self.kind) {
+        let (qdot_nominal, sigma, quality) = match (now, self.kind) {
             (Sample::Joint(j), _) => (j.qdot, T::zero(), None),
             (Sample::Cartesian(c), TrackerKind::FeedForward) => {
-                let q_ref = self
-                    .joints_of(robot, &now, &config.ik)
+                let q_ref = Self::joints_of(&mut self.ik_cache, &self.q, robot, now, &config.ik)
                     .map_err(ControlError::Ik)?;
                 let j = PlaneJacobian::from_trig(robot, &Trig::new(&q_ref));
                 let s = solve_in_plane(&j, &twist_of(c), &config.solver, &mut self.ws)
@@ -365,18 +379,20 @@ impl<T: Real> Tracker<T> {
                     k_orientation,
                 },
             ) => {
-                let (p, s) = self.predictor(robot, c, config, (k_position, k_orientation))?;
+                let gains = (k_position, k_orientation);
+                let (p, s) = Self::predictor(&self.q, &mut self.ws, robot, c, config, gains)?;
                 predictor = Some(p);
                 (s.qdot, s.sigma_min, Some(s.quality))
             }
         };
+        let cartesian = matches!(now, Sample::Cartesian(_));
         // 2. The time scale: user, singularity, speed.
         let s_sing = if quality.is_some() {
             singularity_scale(config, sigma)
         } else {
             T::one()
         };
-        let mut scale = config.speed_scale * s_sing * self.ramp(motion, config);
+        let mut scale = config.speed_scale * s_sing * ramp;
         for i in 0..JOINTS {
             let rate = qdot_nominal[i].abs() * scale;
             if rate > robot.max_speed[i] {
@@ -434,8 +450,8 @@ impl<T: Real> Tracker<T> {
         self.q = q_next;
         self.tau = tau_next;
         self.elapsed += dt;
-        let sigma_at = match (&now, quality) {
-            (Sample::Cartesian(_), Some(_)) => sigma,
+        let sigma_at = match (cartesian, quality) {
+            (true, Some(_)) => sigma,
             _ => T::zero(),
         };
         Ok(Command {
@@ -459,13 +475,14 @@ impl<T: Real> Tracker<T> {
     // 7.9 to 8.6 KB).
     #[inline(never)]
     fn predictor(
-        &mut self,
+        q: &Joints<T>,
+        ws: &mut Workspace<T>,
         robot: &Robot<T>,
         c: &CartesianSample<T>,
         config: &ControlConfig<T>,
         (k_position, k_orientation): (T, T),
     ) -> Result<(Predictor<T>, Solution<T>), ControlError> {
-        let trig = Trig::new(&self.q);
+        let trig = Trig::new(q);
         let j = PlaneJacobian::from_trig(robot, &trig);
         let at = tool_pose_from_trig(robot, &trig);
         let target = Pose {
@@ -480,13 +497,9 @@ impl<T: Real> Tracker<T> {
                 eo[r - 3] * k_orientation
             }
         });
-        let [nominal, corrected] = solve_each_in_plane(
-            &j,
-            [&twist_of(c), &correction],
-            &config.solver,
-            &mut self.ws,
-        )
-        .map_err(ControlError::Solve)?;
+        let [nominal, corrected] =
+            solve_each_in_plane(&j, [&twist_of(c), &correction], &config.solver, ws)
+                .map_err(ControlError::Solve)?;
         let p = Predictor {
             nominal: nominal.qdot,
             correction: corrected.qdot,
@@ -504,16 +517,16 @@ impl<T: Real> Tracker<T> {
         predictor: Option<&Predictor<T>>,
         tau: T,
     ) -> Result<Joints<T>, ControlError> {
-        let next = self.reference(motion, tau)?;
-        // A joint sample costs less to compute again than to keep.
-        if matches!(next, Sample::Cartesian(_)) {
-            self.next_reference = Some((tau, next));
-        }
-        match (&next, self.kind) {
+        // Kept where the next period's step finds it: the period ends at this reference
+        // if the target is committed.
+        let sample = self.reference(motion, tau)?;
+        let (_, next) = self.next_reference.insert((tau, sample));
+        match (&*next, self.kind) {
             (Sample::Joint(j), _) => Ok(j.q),
-            (Sample::Cartesian(_), TrackerKind::FeedForward) => self
-                .joints_of(robot, &next, &config.ik)
-                .map_err(ControlError::Ik),
+            (Sample::Cartesian(_), TrackerKind::FeedForward) => {
+                Self::joints_of(&mut self.ik_cache, &self.q, robot, next, &config.ik)
+                    .map_err(ControlError::Ik)
+            }
             (Sample::Cartesian(c), TrackerKind::ResolvedRate { .. }) => {
                 // Predictor: the rate law at the start of the period, which the step solved
                 // when that period started at a Cartesian reference.
@@ -682,6 +695,30 @@ mod tests {
         }
     }
 
+    #[test]
+    fn a_reference_kept_for_another_time_is_sampled_again() {
+        let r = Robot::<f64>::lynx();
+        let m = Motion::new(&seed_line(0.0762), &r, &Joints::zeros()).unwrap();
+        let at = |t: f64| m.sample(t).unwrap();
+        // Kept for 0.5 s (a period that failed after its target), asked for 0.7 s.
+        let mut kept = Some((0.5, at(0.5)));
+        let now = *Tracker::reference_now(&mut kept, 0.7, &m).unwrap();
+        assert_eq!(now, at(0.7));
+        assert_ne!(now, at(0.5));
+        assert_eq!(kept, Some((0.7, at(0.7))), "the new one is kept");
+        // The same time, down to the sign of zero, takes the kept one.
+        let mut kept = Some((0.0, at(0.0)));
+        assert_eq!(
+            *Tracker::reference_now(&mut kept, 0.0, &m).unwrap(),
+            at(0.0)
+        );
+        let mut kept = Some((-0.0, at(0.5)));
+        assert_eq!(
+            *Tracker::reference_now(&mut kept, 0.0, &m).unwrap(),
+            at(0.0)
+        );
+    }
+
     /// A Cartesian sample at rest at `pose`.
     fn still_at(pose: &Pose<f64>) -> Sample<f64> {
         Sample::Cartesian(CartesianSample {
@@ -710,7 +747,7 @@ mod tests {
         assert_eq!(want.branches.len(), 2);
         let sample = still_at(&pose);
         let mut tr = Tracker::new(TrackerKind::FeedForward, q);
-        let first = tr.joints_of(&r, &sample, &ik).unwrap();
+        let first = Tracker::joints_of(&mut tr.ik_cache, &tr.q, &r, &sample, &ik).unwrap();
         let cached: std::vec::Vec<_> = tr
             .ik_cache
             .unwrap()
@@ -720,7 +757,10 @@ mod tests {
             .collect();
         assert_eq!(cached, want.branches.as_slice());
         // From the cache, the same joints: the branch nearest to those commanded.
-        assert_eq!(tr.joints_of(&r, &sample, &ik).unwrap(), first);
+        assert_eq!(
+            Tracker::joints_of(&mut tr.ik_cache, &tr.q, &r, &sample, &ik).unwrap(),
+            first
+        );
         assert_eq!(first, want.nearest_within_limits(&q).unwrap().q);
     }
 
@@ -740,9 +780,15 @@ mod tests {
             .nearest_within_limits(&q)
             .map(|b| b.q);
         assert!(matches!(want, Err(IkError::OutsideLimits(_))), "{want:?}");
-        assert_eq!(tr.joints_of(&r, &sample, &ik), want);
+        assert_eq!(
+            Tracker::joints_of(&mut tr.ik_cache, &tr.q, &r, &sample, &ik),
+            want
+        );
         // Again, from the cache.
-        assert_eq!(tr.joints_of(&r, &sample, &ik), want);
+        assert_eq!(
+            Tracker::joints_of(&mut tr.ik_cache, &tr.q, &r, &sample, &ik),
+            want
+        );
     }
 
     #[test]

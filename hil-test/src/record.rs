@@ -268,7 +268,11 @@ impl PhaseStats {
 impl CostStats {
     /// The statistics of the costs flagged as running a motion; `None` when there are none.
     pub fn of_running(costs: &[(u32, bool)]) -> Option<CostStats> {
-        let mut v: Vec<u32> = costs.iter().filter(|c| c.1).map(|c| c.0).collect();
+        CostStats::of(costs.iter().filter(|c| c.1).map(|c| c.0).collect())
+    }
+
+    /// The statistics of `costs`, whatever ticks they are; `None` when there are none.
+    pub fn of(mut v: Vec<u32>) -> Option<CostStats> {
         v.sort_unstable();
         Some(CostStats {
             ticks: v.len(),

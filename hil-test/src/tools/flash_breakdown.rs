@@ -94,13 +94,19 @@ pub struct Breakdown {
     pub unattributed: u64,
 }
 
-/// A symbol in a flash section, before overlaps are resolved.
-struct Placed {
-    section: usize,
-    start: u64,
-    size: u64,
-    name: String,
-    function: bool,
+/// A sized symbol in a flash section, before overlaps are resolved.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Placed {
+    /// Its section's index.
+    pub section: usize,
+    /// Its first address (a Thumb function's code address: bit 0 cleared).
+    pub start: u64,
+    /// Its size (bytes).
+    pub size: u64,
+    /// Its raw (mangled) name.
+    pub name: String,
+    /// Whether it is a function.
+    pub function: bool,
 }
 
 /// Reads `image`'s symbol table and attributes its flash, listing the `top` largest
@@ -113,8 +119,8 @@ pub fn breakdown(image: &Image, top: usize) -> Result<Breakdown> {
     Ok(summarise(image, &attributed, top))
 }
 
-/// Every sized symbol of a flash section with the bytes it alone covers.
-fn attribute(file: &object::File<'_>) -> Result<Vec<Attributed>> {
+/// The flash sections' address ranges, by section index.
+fn flash_sections(file: &object::File<'_>) -> BTreeMap<usize, (u64, u64)> {
     let mut bounds = BTreeMap::new();
     for section in file.sections() {
         if FLASH_SECTIONS.contains(&section.name().unwrap_or("")) {
@@ -122,6 +128,13 @@ fn attribute(file: &object::File<'_>) -> Result<Vec<Attributed>> {
             bounds.insert(section.index().0, (start, start + section.size()));
         }
     }
+    bounds
+}
+
+/// Every sized symbol of a flash section (not the section and file symbols), in the
+/// symbol table's order.
+pub fn flash_symbols(file: &object::File<'_>) -> Result<Vec<Placed>> {
+    let bounds = flash_sections(file);
     // Thumb function symbols carry the instruction set in bit 0 of their address.
     let thumb = file.architecture() == object::Architecture::Arm;
     let mut placed = Vec::new();
@@ -150,6 +163,13 @@ fn attribute(file: &object::File<'_>) -> Result<Vec<Attributed>> {
             function,
         });
     }
+    Ok(placed)
+}
+
+/// Every sized symbol of a flash section with the bytes it alone covers.
+fn attribute(file: &object::File<'_>) -> Result<Vec<Attributed>> {
+    let bounds = flash_sections(file);
+    let mut placed = flash_symbols(file)?;
     // Larger first at one address, so that an alias never takes its target's bytes.
     placed.sort_by(|a, b| {
         (a.section, a.start, std::cmp::Reverse(a.size), &a.name).cmp(&(

@@ -113,26 +113,26 @@ pub fn run(args: &ProfileArgs) -> Result<(String, ExitCode)> {
         _ => bail!("give a TRACE, or --scenario with --firmware"),
     };
     let profile = profiler.finish();
-    if profile.windows.is_empty() {
+    let Some(spread) = profile.spread() else {
         bail!(
             "no window of `{}`{} in {source}",
             functions.name(within),
             through_names(&functions, &through)
         );
-    }
+    };
     let mut out = format!("{instructions} instructions in the log of {source}\n");
     out.push_str(&report(
         &functions,
         within,
         &through,
         &profile,
-        board_costs,
+        (&spread, board_costs.as_ref()),
         args.top,
     ));
     let mut code = ExitCode::SUCCESS;
     if let Some(limit) = args.agree_within {
         let board = board_costs.context("--agree-within: the run reported no tick costs")?;
-        if let Err(e) = agree(&profile.windows, &board, limit) {
+        if let Err(e) = agree(&spread, &board, limit) {
             let _ = writeln!(out, "\nFAILED: {e:#}");
             code = ExitCode::FAILURE;
         }
@@ -140,18 +140,15 @@ pub fn run(args: &ProfileArgs) -> Result<(String, ExitCode)> {
     Ok((out, code))
 }
 
-/// Fails unless the median and the largest of `windows` are each within `limit`
-/// instructions of the board's.
-fn agree(windows: &[u64], board: &CostStats, limit: u32) -> Result<()> {
-    let mut sorted = windows.to_vec();
-    sorted.sort_unstable();
-    let Some(&max) = sorted.last() else {
-        bail!("--agree-within: no window to compare");
-    };
-    let median = sorted[(sorted.len() - 1) / 2];
-    for (what, log, own) in [("median", median, board.median), ("max", max, board.max)] {
-        let gap = log.abs_diff(u64::from(own));
-        if gap > u64::from(limit) {
+/// Fails unless the log's median and largest window are each within `limit` instructions
+/// of the board's.
+fn agree(log: &CostStats, board: &CostStats, limit: u32) -> Result<()> {
+    for (what, log, own) in [
+        ("median", log.median, board.median),
+        ("max", log.max, board.max),
+    ] {
+        let gap = log.abs_diff(own);
+        if gap > limit {
             bail!(
                 "the log's windows and the board's count disagree: {what} {log} against \
                  {own}, {gap} instructions apart (limit {limit})"
@@ -265,20 +262,18 @@ fn through_names(functions: &Functions, through: &[usize]) -> String {
     format!(" through {}", names.join(" and "))
 }
 
-/// The profile as Markdown: the windows' spread (beside the board's own figures, when
-/// known), then the functions and the helpers by their payers, per window.
+/// The profile as Markdown: the windows' spread `log` (beside the board's own figures,
+/// when known), then the functions and the helpers by their payers, per window.
 pub fn report(
     functions: &Functions,
     within: usize,
     through: &[usize],
     profile: &Profile,
-    board: Option<CostStats>,
+    (log, board): (&CostStats, Option<&CostStats>),
     top: usize,
 ) -> String {
-    let mut sorted = profile.windows.clone();
-    sorted.sort_unstable();
-    let n = sorted.len();
-    let sum: u64 = sorted.iter().sum();
+    let n = profile.windows.len();
+    let sum: u64 = profile.windows.iter().sum();
     let mut out = String::new();
     let _ = writeln!(
         out,
@@ -301,10 +296,8 @@ pub fn report(
     );
     let _ = writeln!(
         out,
-        "| the log's windows | {n} | {} | {} | {} |",
-        sorted[0],
-        sorted[(n - 1) / 2],
-        sorted[n - 1]
+        "| the log's windows | {} | {} | {} | {} |",
+        log.ticks, log.min, log.median, log.max
     );
     if let Some(b) = board {
         let _ = writeln!(
@@ -404,19 +397,17 @@ mod tests {
 
     #[test]
     fn the_log_and_the_board_agree_within_the_limit_on_median_and_max() {
-        let windows = [100, 300, 200];
-        assert!(agree(&windows, &board(203, 303), 3).is_ok());
-        let e = agree(&windows, &board(204, 303), 3)
-            .unwrap_err()
-            .to_string();
+        let log = CostStats::of(vec![100, 300, 200]).unwrap();
+        assert!(agree(&log, &board(203, 303), 3).is_ok());
+        let e = agree(&log, &board(204, 303), 3).unwrap_err().to_string();
         assert!(e.contains("median 200 against 204"), "{e}");
-        let e = agree(&windows, &board(200, 296), 3)
-            .unwrap_err()
-            .to_string();
+        let e = agree(&log, &board(200, 296), 3).unwrap_err().to_string();
         assert!(
             e.contains("max 300 against 296, 4 instructions apart (limit 3)"),
             "{e}"
         );
-        assert!(agree(&[], &board(1, 1), 3).is_err());
+        // Below the board's as well as above it.
+        assert!(agree(&log, &board(197, 297), 3).is_ok());
+        assert!(agree(&log, &board(196, 297), 3).is_err());
     }
 }

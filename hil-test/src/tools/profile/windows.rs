@@ -12,10 +12,10 @@ use std::collections::HashMap;
 use std::path::Path;
 
 use anyhow::{Context, Result, bail};
-use object::{Object, ObjectSymbol, SymbolKind};
 
 use crate::bench::board_image::{parse_elf, read_elf_bytes};
-use crate::tools::flash_breakdown::owner;
+use crate::record::CostStats;
+use crate::tools::flash_breakdown::{flash_symbols, owner};
 
 /// The image's functions, sorted by address, that a program counter is looked up in.
 #[derive(Debug, Clone, Default)]
@@ -51,27 +51,17 @@ impl Functions {
         f
     }
 
-    /// The functions of the ELF file at `path`.
+    /// The functions of the ELF file at `path` (its sized function symbols, as
+    /// [`flash_symbols`] reads them).
     pub fn of_elf(path: &Path) -> Result<Functions> {
         let bytes = read_elf_bytes(path)?;
         let file = parse_elf(path, &bytes)?;
-        // Thumb function symbols carry the instruction set in bit 0 of their address.
-        let thumb = file.architecture() == object::Architecture::Arm;
-        let mut symbols = Vec::new();
-        for sym in file.symbols() {
-            if sym.kind() != SymbolKind::Text || sym.size() == 0 {
-                continue;
-            }
-            let address = if thumb {
-                sym.address() & !1
-            } else {
-                sym.address()
-            };
-            let name = sym
-                .name()
-                .with_context(|| format!("a symbol's name in {}", path.display()))?;
-            symbols.push((address, sym.size(), name.to_string()));
-        }
+        let symbols: Vec<(u64, u64, String)> = flash_symbols(&file)
+            .with_context(|| format!("reading the symbols of {}", path.display()))?
+            .into_iter()
+            .filter(|s| s.function)
+            .map(|s| (s.start, s.size, s.name))
+            .collect();
         if symbols.is_empty() {
             bail!("{} has no function symbols (stripped?)", path.display());
         }
@@ -146,6 +136,18 @@ pub struct Profile {
     pub calls: Vec<u64>,
     /// Helper instructions by (paying function, helper), summed over the kept windows.
     pub helpers: HashMap<(Option<usize>, usize), u64>,
+}
+
+impl Profile {
+    /// The kept windows' min, median and max (as the board's cost figures are taken);
+    /// `None` when none was kept. A window is counted in `u32`, as the board counts.
+    pub fn spread(&self) -> Option<CostStats> {
+        let counts = self
+            .windows
+            .iter()
+            .map(|&w| u32::try_from(w).unwrap_or(u32::MAX));
+        CostStats::of(counts.collect())
+    }
 }
 
 /// A window being read.
@@ -371,6 +373,17 @@ mod tests {
         );
         let without_tick = profile(&pcs, &[], &[1]);
         assert_eq!((without_tick.windows, without_tick.skipped), (vec![2], 1));
+    }
+
+    #[test]
+    fn the_spread_is_the_boards_min_median_and_max_and_none_without_windows() {
+        let p = Profile {
+            windows: vec![30, 10, 20, 40],
+            ..Profile::default()
+        };
+        let s = p.spread().unwrap();
+        assert_eq!((s.ticks, s.min, s.median, s.max), (4, 10, 20, 40));
+        assert_eq!(Profile::default().spread(), None);
     }
 
     #[test]

@@ -1102,6 +1102,17 @@ fn random_plausible_host_traffic_keeps_every_safety_property_in_fixed_point() {
     }
 }
 
+/// Load and start joint rates `qdot` for at most `max_duration` s, in one period.
+fn start_joint_velocity(qdot: [f32; 5], max_duration: f32) -> Step {
+    Step::Send(vec![
+        Request::Load {
+            motion: MotionSpec::JointVelocity { qdot, max_duration },
+            options: LoadOptions::default(),
+        },
+        Request::Start,
+    ])
+}
+
 fn tick_steps(n: usize) -> impl Iterator<Item = Step> {
     std::iter::repeat_with(|| Step::Tick {
         advance: 1,
@@ -1121,16 +1132,7 @@ fn timed_moves_at_the_speed_limit_stay_within_it_when_the_period_is_not_whole_mi
                 control_period_us: period,
                 ..Configuration::default()
             })]),
-            Step::Send(vec![
-                Request::Load {
-                    motion: MotionSpec::JointVelocity {
-                        qdot: [0.0, 0.0, 0.0, 5.0, 0.0],
-                        max_duration: 0.3,
-                    },
-                    options: LoadOptions::default(),
-                },
-                Request::Start,
-            ]),
+            start_joint_velocity([0.0, 0.0, 0.0, 5.0, 0.0], 0.3),
         ]
         .into_iter()
         .chain(tick_steps(60))
@@ -1174,23 +1176,14 @@ fn huge_finite_feedback_while_running_is_a_tracking_fault_in_every_scalar() {
     // Compared in the scalar: in fixed point, -1e30 rad saturates on conversion to the
     // type's most negative value, from which the command (joint 1 has moved forward)
     // cannot be subtracted unless the feedback is bounded first.
-    let steps: Vec<Step> = [Step::Send(vec![
-        Request::Load {
-            motion: MotionSpec::JointVelocity {
-                qdot: [0.1, 0.0, 0.0, 0.0, 0.0],
-                max_duration: 2.0,
-            },
-            options: LoadOptions::default(),
-        },
-        Request::Start,
-    ])]
-    .into_iter()
-    .chain(tick_steps(10))
-    .chain([Step::Tick {
-        advance: 1,
-        feedback: Some([-1e30, 0.0, 0.0, 0.0, 0.0]),
-    }])
-    .collect();
+    let steps: Vec<Step> = [start_joint_velocity([0.1, 0.0, 0.0, 0.0, 0.0], 2.0)]
+        .into_iter()
+        .chain(tick_steps(10))
+        .chain([Step::Tick {
+            advance: 1,
+            feedback: Some([-1e30, 0.0, 0.0, 0.0, 0.0]),
+        }])
+        .collect();
     let mut f = Bench::<Fixed>::new(ScalarKind::Fixed, 1e-4);
     f.steps(&steps).unwrap();
     let mut d = Bench::<f64>::new(ScalarKind::F64, 1e-6);

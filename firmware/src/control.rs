@@ -317,7 +317,7 @@ impl<T: Real> Tracker<T> {
         up.min(down).min(T::one())
     }
 
-    fn reference(&self, motion: &Motion<T>, t: T) -> Result<Sample<T>, ControlError> {
+    fn reference(motion: &Motion<T>, t: T) -> Result<Sample<T>, ControlError> {
         motion.sample(t).map_err(ControlError::Trajectory)
     }
 
@@ -335,11 +335,11 @@ impl<T: Real> Tracker<T> {
         }
         match next_reference {
             Some((_, sample)) => {
-                debug_assert_eq!(Ok(*sample), motion.sample(tau), "another motion");
+                debug_assert_eq!(Ok(*sample), Self::reference(motion, tau), "another motion");
                 Ok(sample)
             }
             None => {
-                let sample = motion.sample(tau).map_err(ControlError::Trajectory)?;
+                let sample = Self::reference(motion, tau)?;
                 Ok(&next_reference.insert((tau, sample)).1)
             }
         }
@@ -519,7 +519,7 @@ impl<T: Real> Tracker<T> {
     ) -> Result<Joints<T>, ControlError> {
         // Kept where the next period's step finds it: the period ends at this reference
         // if the target is committed.
-        let sample = self.reference(motion, tau)?;
+        let sample = Self::reference(motion, tau)?;
         let (_, next) = self.next_reference.insert((tau, sample));
         match (&*next, self.kind) {
             (Sample::Joint(j), _) => Ok(j.q),

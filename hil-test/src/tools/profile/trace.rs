@@ -174,9 +174,9 @@ mod tests {
         // One line in six follows the one before: still blocks.
         let mostly_blocks = log_of(&[0x100, 0x102, 0x140, 0x100, 0x120, 0x160]);
         assert!(read(&mostly_blocks, &mut p).is_err());
-        let _ = std::fs::remove_dir_all(steps.parent().unwrap());
         let empty = log_of(&[]);
         let e = read(&empty, &mut p).unwrap_err().to_string();
         assert!(e.contains("no `Trace` lines"), "{e}");
+        let _ = std::fs::remove_dir_all(steps.parent().unwrap());
     }
 }

@@ -32,7 +32,7 @@ use crate::ik::{
 use crate::jacobian::{PlaneJacobian, Twist};
 use crate::orientation::rotation_error;
 use crate::robot::{JOINTS, Joints, Robot};
-use crate::scalar::{Real, from_f64, is_finite};
+use crate::scalar::{Real, from_f64, is_finite, scaled};
 use crate::trajectory::{CartesianSample, Motion, Sample, Trajectory, TrajectoryError};
 use crate::twist::{
     Quality, Solution, SolveError, SolverConfig, Workspace, solve_each_in_plane, solve_in_plane,
@@ -225,8 +225,11 @@ pub fn singularity_scale<T: Real>(config: &ControlConfig<T>, sigma: T) -> T {
     let x = (sigma - config.stop_sigma)
         .quotient(span)
         .clamp(T::zero(), T::one());
-    let smooth = x * x * (from_f64::<T>(3.0) - from_f64::<T>(2.0) * x);
-    config.min_scale + (T::one() - config.min_scale) * smooth
+    // `times`: `*`'s bits, without the M0's 64-bit multiply calls (once a tick).
+    let smooth = x
+        .times(x)
+        .times(from_f64::<T>(3.0) - from_f64::<T>(2.0).times(x));
+    config.min_scale + (T::one() - config.min_scale).times(smooth)
 }
 
 impl<T: Real> Tracker<T> {
@@ -392,21 +395,22 @@ impl<T: Real> Tracker<T> {
         } else {
             T::one()
         };
-        let mut scale = config.speed_scale * s_sing * ramp;
+        // `times` here and below: `*`'s bits, without the M0's 64-bit multiply calls.
+        let mut scale = config.speed_scale.times(s_sing).times(ramp);
         for i in 0..JOINTS {
-            let rate = qdot_nominal[i].abs() * scale;
+            let rate = qdot_nominal[i].abs().times(scale);
             if rate > robot.max_speed[i] {
                 scale *= robot.max_speed[i].quotient(rate);
             }
         }
-        let mut tau_next = (self.tau + scale * dt).min(motion.duration());
+        let mut tau_next = (self.tau + scale.times(dt)).min(motion.duration());
         // 3. The joint target at the end of the period.
         let mut q_next = self.target(robot, motion, config, predictor.as_ref(), tau_next)?;
         // 4. Speed guard on what is actually commanded (the nominal rate is a linearisation).
         if !step {
             let mut ratio = T::one();
             for i in 0..JOINTS {
-                let (moved, limit) = ((q_next[i] - self.q[i]).abs(), robot.max_speed[i] * dt);
+                let (moved, limit) = ((q_next[i] - self.q[i]).abs(), robot.max_speed[i].times(dt));
                 // Within the limit the ratio is at most 1 (a quotient is within 0.6 of a unit
                 // in the last place): no division to find that out.
                 if moved <= limit {
@@ -423,7 +427,7 @@ impl<T: Real> Tracker<T> {
                 let retry = self.target(robot, motion, config, predictor.as_ref(), tau_next)?;
                 // Whatever is left over is cut off: the limit is never exceeded.
                 q_next = Joints::from_fn(|i, _| {
-                    let lim = robot.max_speed[i] * dt;
+                    let lim = robot.max_speed[i].times(dt);
                     self.q[i] + (retry[i] - self.q[i]).clamp(-lim, lim)
                 });
             }
@@ -492,9 +496,9 @@ impl<T: Real> Tracker<T> {
         let (ep, eo) = pose_error(&target, &at);
         let correction = Twist::from_fn(|r, _| {
             if r < 3 {
-                ep[r] * k_position
+                ep[r].times(k_position)
             } else {
-                eo[r - 3] * k_orientation
+                eo[r - 3].times(k_orientation)
             }
         });
         let [nominal, corrected] =
@@ -536,8 +540,9 @@ impl<T: Real> Tracker<T> {
                 // The feed-forward twist over the motion time actually advanced (shorter than
                 // scale * dt at the motion's end): the solve is linear in the request.
                 let advance = (tau - self.tau).quotient(config.period);
-                let rate = p.nominal * advance + p.correction;
-                let mut q = self.q + rate * config.period;
+                // `scaled`: `*`'s bits, without the M0's 64-bit multiply calls.
+                let rate = scaled(&p.nominal, advance) + p.correction;
+                let mut q = self.q + scaled(&rate, config.period);
                 // Corrector: Newton steps on the pose error at the end of the period.
                 let target = Pose {
                     rotation: c.rotation,

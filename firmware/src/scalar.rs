@@ -545,6 +545,16 @@ pub fn matrix_product<T: Real, const R: usize, const K: usize, const C: usize>(
     SMatrix::from_fn(|i, j| (0..K).fold(T::zero(), |acc, k| acc + a[(i, k)].times(b[(k, j)])))
 }
 
+/// `m * k`, each product by [`Real::times`]: `*`'s bits, without fixed point's 64-bit
+/// multiply calls on the M0.
+#[inline]
+pub fn scaled<T: Real, const R: usize, const C: usize>(
+    m: &SMatrix<T, R, C>,
+    k: T,
+) -> SMatrix<T, R, C> {
+    m.map(|x| x.times(k))
+}
+
 /// Four-quadrant arctangent that only ever evaluates `atan` on a ratio in [-1, 1], so it
 /// neither overflows nor loses precision in fixed point. `atan2(0, 0) = 0`.
 #[inline]

@@ -40,7 +40,7 @@ use crate::link::{
 use crate::preflight::{Plan, PreflightConfig, run as preflight};
 use crate::robot::{JOINTS, Joints, Robot, RobotDescription, RobotError};
 use crate::sag::Sag;
-use crate::scalar::{Real, from_f32, from_f64, is_finite, to_f32};
+use crate::scalar::{Real, from_f32, from_f64, is_finite, scaled, to_f32};
 use crate::servo::{
     Calibration, CalibrationError, Channel, ChannelMove, Command as ServoCommand, GripperTarget,
     Servos,
@@ -405,13 +405,16 @@ impl<T: Real> Firmware<T> {
         } else {
             // Lead the servos' latency: the commanded joints extrapolated `lead` ahead, inside
             // the limits; the extrapolation accelerates too, so the sent targets are kept
-            // within the speed limits.
-            let led = self.robot.clamp_to_limits(&(cmd.q + cmd.qdot * lead));
+            // within the speed limits. (`scaled`, `times`: `*`'s bits, without the M0's
+            // 64-bit multiply calls.)
+            let led = self
+                .robot
+                .clamp_to_limits(&(cmd.q + scaled(&cmd.qdot, lead)));
             let target = if self.outputs_on {
                 let period = self.period;
                 let mut t = self.servo_q;
                 for ((x, &l), &v) in t.iter_mut().zip(led.iter()).zip(speeds.iter()) {
-                    let step = v * period;
+                    let step = v.times(period);
                     *x += (l - *x).clamp(-step, step);
                 }
                 t

@@ -99,16 +99,41 @@ fn product_of_halves(a: i32, b: i32) -> i64 {
 }
 
 /// `(a b) / 2^FRAC` rounded down, wrapping as the `fixed` crate's `*` does (the same bits):
-/// the exact 64-bit product (from four 16x16 products on 32-bit ARM), shifted. In debug
-/// builds a result outside `i32` panics, as `*` does there.
+/// in 32-bit arithmetic from four 16x16 products on 32-bit ARM (`shifted_product`), the
+/// exact 64-bit product shifted elsewhere. In debug builds a result outside `i32` panics, as
+/// `*` does there.
 #[inline(always)]
 pub fn product<T: FracBits>(a: i32, b: i32) -> i32 {
-    let shifted = widening_mul(a, b) >> T::FRAC;
-    debug_assert!(
-        i32::try_from(shifted).is_ok(),
-        "fixed-point product overflow"
-    );
-    shifted as i32
+    let exact = (i64::from(a) * i64::from(b)) >> T::FRAC;
+    debug_assert!(i32::try_from(exact).is_ok(), "fixed-point product overflow");
+    if cfg!(target_arch = "arm") {
+        shifted_product::<T>(a, b)
+    } else {
+        exact as i32
+    }
+}
+
+/// `(a b) / 2^FRAC` rounded down and wrapped to 32 bits, without 64-bit arithmetic (on the
+/// M0 a 64-bit sum or shift is several instructions, and `i64` products call
+/// `__aeabi_lmul`). With a = ah 2^16 + al and b likewise (high halves signed, low halves
+/// unsigned), a b = H 2^32 + (C1 + C2) 2^16 + L; the cross products C1, C2 are split at bit
+/// 16 so that no sum overflows: their low halves and L's high half sum to below 3 2^16.
+/// The low 16 bits of L never reach the result for FRAC >= 16 (they are below one unit of
+/// the sum shifted by FRAC - 16); with fewer fractional bits this takes the 64-bit path.
+#[inline(always)]
+fn shifted_product<T: FracBits>(a: i32, b: i32) -> i32 {
+    if T::FRAC < 16 {
+        return (product_of_halves(a, b) >> T::FRAC) as i32;
+    }
+    let (ah, al) = (a >> 16, a & 0xffff);
+    let (bh, bl) = (b >> 16, b & 0xffff);
+    let (high, c1, c2) = (ah * bh, ah * bl, al * bh);
+    let low = (al as u32) * (bl as u32);
+    let middle = (low >> 16) + (c1 as u32 & 0xffff) + (c2 as u32 & 0xffff);
+    let upper = high.wrapping_add(c1 >> 16).wrapping_add(c2 >> 16);
+    upper
+        .wrapping_shl(32 - T::FRAC)
+        .wrapping_add((middle >> (T::FRAC - 16)) as i32)
 }
 
 /// `x` narrowed to 32 bits, saturated: one comparison of the high word (a 64-bit `clamp`
@@ -916,6 +941,49 @@ mod tests {
         );
         times_is_star::<FixedI16F16>(FixedI16F16::from_bits, FixedI16F16::to_bits);
         times_is_star::<FixedI8F24>(FixedI8F24::from_bits, FixedI8F24::to_bits);
+    }
+
+    /// Every pair of the edges and random operands of every magnitude, products in range or
+    /// not: the shifted product's bits are the exact product's, shifted and wrapped.
+    fn shifted_product_is_the_exact_one_wrapped<T: FracBits>() {
+        let mut seed = 31u64;
+        let edges = [
+            0,
+            1,
+            -1,
+            0xffff,
+            0x1_0000,
+            -0x1_0000,
+            0x7fff_0000,
+            i32::MAX,
+            i32::MIN,
+        ];
+        let random = (0..200_000).map(|_| {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1);
+            let k = (seed >> 59) as u32;
+            ((seed >> 32) as i32 >> (k % 31), (seed as i32) >> (k / 2))
+        });
+        let pairs = edges
+            .iter()
+            .flat_map(|&a| edges.iter().map(move |&b| (a, b)));
+        for (a, b) in pairs.chain(random) {
+            let exact = ((i64::from(a) * i64::from(b)) >> T::FRAC) as i32;
+            assert_eq!(
+                shifted_product::<T>(a, b),
+                exact,
+                "{a} {b}, {} bits",
+                T::FRAC
+            );
+        }
+    }
+
+    #[test]
+    fn the_shifted_product_is_the_exact_product_shifted_and_wrapped() {
+        shifted_product_is_the_exact_one_wrapped::<simba::scalar::FixedI17F15>();
+        shifted_product_is_the_exact_one_wrapped::<FixedI16F16>();
+        shifted_product_is_the_exact_one_wrapped::<crate::scalar::Fixed>();
+        shifted_product_is_the_exact_one_wrapped::<FixedI8F24>();
+        shifted_product_is_the_exact_one_wrapped::<simba::scalar::FixedI4F28>();
     }
 
     #[test]

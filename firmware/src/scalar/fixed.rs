@@ -212,16 +212,28 @@ pub fn unit_exponent<T: FracBits>(x: i32) -> i32 {
     T::FRAC as i32 - 1 - (31 - leading_zeros(a) as i32)
 }
 
-/// x 2^k of the bits of a fixed-point number: a shift, rounded to nearest for k < 0 and
-/// saturated for k > 0.
+/// x 2^k of the bits of a fixed-point number: a shift, rounded to nearest (ties up) for
+/// k < 0 and saturated for k > 0. In 32 bits: on the M0 a variable 64-bit shift is a call
+/// (`__aeabi_lasr`, `__aeabi_llsl`), and the solver scales by powers of two in its loops.
 pub fn scale_by_power_of_two(x: i32, k: i32) -> i32 {
     if k >= 0 {
+        // x 2^k fits exactly when x lies between the limits shifted back.
         let k = k.min(31) as u32;
-        let wide = i64::from(x) << k;
-        wide.clamp(i64::from(i32::MIN), i64::from(i32::MAX)) as i32
+        if x > i32::MAX >> k {
+            i32::MAX
+        } else if x < i32::MIN >> k {
+            i32::MIN
+        } else {
+            x << k
+        }
+    } else if k < -31 {
+        // |x| <= 2^31, at most half of 2^-k: rounds to 0 (the one tie, -2^31 at k = -32,
+        // up to 0).
+        0
     } else {
-        let k = (-k).min(32) as u32;
-        ((i64::from(x) + (1i64 << (k - 1))) >> k) as i32
+        // floor(x / 2^k + 1/2): the floor, plus one when the first bit shifted out is set.
+        let k = (-k) as u32;
+        (x >> k) + ((x >> (k - 1)) & 1)
     }
 }
 
@@ -476,10 +488,23 @@ impl Divisor {
             };
         }
         // n 2^FRAC / |d| = n y 2^(FRAC + s - 60). Rounded as (x + 2^(k-1)) >> k, written
-        // (x >> (k-1) + 1) >> 1: the same bits with one variable 64-bit shift (a call on
-        // the M0) instead of two.
-        let magnitude = ((widening_mul(n, self.y) >> (self.shift - 1)) + 1) >> 1;
+        // (x >> (k-1) + 1) >> 1: the same bits with one variable shift instead of two, and
+        // that one of the two words (`shift_right`).
+        let magnitude = (shift_right(widening_mul(n, self.y), self.shift - 1) + 1) >> 1;
         saturate(if self.negative { -magnitude } else { magnitude })
+    }
+}
+
+/// `x >> k` for `k` in 1..64, by 32-bit shifts of the two words: on the M0 a variable
+/// 64-bit shift is a call (`__aeabi_lasr`).
+#[inline(always)]
+fn shift_right(x: i64, k: u32) -> i64 {
+    let (high, low) = ((x >> 32) as i32, x as u32);
+    if k < 32 {
+        let low = (low >> k) | ((high as u32) << (32 - k));
+        (i64::from(high >> k) << 32) | i64::from(low)
+    } else {
+        i64::from(high >> (k - 32))
     }
 }
 
@@ -984,6 +1009,64 @@ mod tests {
         shifted_product_is_the_exact_one_wrapped::<crate::scalar::Fixed>();
         shifted_product_is_the_exact_one_wrapped::<FixedI8F24>();
         shifted_product_is_the_exact_one_wrapped::<simba::scalar::FixedI4F28>();
+    }
+
+    #[test]
+    fn scaling_by_a_power_of_two_rounds_to_nearest_and_saturates() {
+        let mut seed = 37u64;
+        let edges = [
+            0,
+            1,
+            -1,
+            2,
+            -2,
+            3,
+            -3,
+            0x4000_0000,
+            -0x4000_0000,
+            i32::MAX,
+            i32::MIN,
+        ];
+        let random = (0..100_000).map(|_| {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1);
+            (seed >> 32) as i32 >> ((seed >> 27) % 32)
+        });
+        for x in edges.into_iter().chain(random) {
+            for k in -40..=40 {
+                // x 2^k exactly in 128 bits, then rounded half up and saturated.
+                let exact = if k >= 0 {
+                    i128::from(x) << k
+                } else {
+                    (i128::from(x) + (1i128 << (-k - 1))) >> -k
+                };
+                let want = exact.clamp(i128::from(i32::MIN), i128::from(i32::MAX)) as i32;
+                assert_eq!(scale_by_power_of_two(x, k), want, "{x} 2^{k}");
+            }
+        }
+    }
+
+    #[test]
+    fn shift_right_is_the_arithmetic_shift() {
+        let mut seed = 41u64;
+        let edges = [
+            0,
+            1,
+            -1,
+            i64::MAX,
+            i64::MIN,
+            1 << 32,
+            -(1 << 32),
+            0xffff_ffff,
+        ];
+        let random = (0..100_000).map(|_| {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1);
+            (seed as i64) >> (seed >> 58)
+        });
+        for x in edges.into_iter().chain(random) {
+            for k in 1..64 {
+                assert_eq!(shift_right(x, k), x >> k, "{x} >> {k}");
+            }
+        }
     }
 
     #[test]

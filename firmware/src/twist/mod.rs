@@ -493,7 +493,12 @@ fn solve_columns<T: Real, const K: usize, F: Form<T>>(
         }
         None => cols,
     };
-    let prepared = xis.map(|x| Prepared::new(x, sw.as_ref()));
+    // Filled in place: built by value, each request's 76 bytes went through four
+    // temporaries on the M0, a `memcpy` call each.
+    let mut prepared = [Prepared::empty(); K];
+    for (p, &xi) in prepared.iter_mut().zip(&xis) {
+        p.prepare(xi, sw.as_ref());
+    }
     let mut rates = [[T::zero(); JOINTS]; K];
     let (sigma, lambda) = if active >= JOINTS {
         form.joint_space(jw, &prepared, cols, config, ws, &mut rates)?
@@ -548,6 +553,7 @@ fn square_root_weights<T: Real>(
 }
 
 /// One request as the two forms take it.
+#[derive(Clone, Copy)]
 struct Prepared<T: Real> {
     /// xi as given.
     xi: [T; 6],
@@ -563,27 +569,33 @@ struct Prepared<T: Real> {
 }
 
 impl<T: Real> Prepared<T> {
-    fn new(xi: [T; 6], sw: Option<&[T; 6]>) -> Self {
-        let xw = match sw {
+    /// A zero request, to be [`prepare`](Self::prepare)d.
+    fn empty() -> Self {
+        Prepared {
+            xi: [T::zero(); 6],
+            xw: [T::zero(); 6],
+            xs: [T::zero(); 6],
+            exponent: 0,
+        }
+    }
+
+    /// Prepares `xi` with the square roots of the weights `sw`, in place.
+    fn prepare(&mut self, xi: [T; 6], sw: Option<&[T; 6]>) {
+        self.xi = xi;
+        self.xw = match sw {
             Some(sw) => core::array::from_fn(|r| sw[r] * xi[r]),
             None => xi,
         };
-        let exponent = if wide_range::<T>() {
+        self.exponent = if wide_range::<T>() {
             0
         } else {
-            amax(&xw).unit_exponent()
+            amax(&self.xw).unit_exponent()
         };
-        let xs = if exponent == 0 {
-            xw
+        self.xs = if self.exponent == 0 {
+            self.xw
         } else {
-            xw.map(|v| v.scale_by_power_of_two(exponent))
+            self.xw.map(|v| v.scale_by_power_of_two(self.exponent))
         };
-        Prepared {
-            xi,
-            xw,
-            xs,
-            exponent,
-        }
     }
 
     /// The solution from the scaled rates the form solved for.

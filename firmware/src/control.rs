@@ -35,7 +35,7 @@ use crate::robot::{JOINTS, Joints, Robot};
 use crate::scalar::{Real, from_f64, is_finite, scaled};
 use crate::trajectory::{CartesianSample, Motion, Sample, Trajectory, TrajectoryError};
 use crate::twist::{
-    Quality, Solution, SolveError, SolverConfig, Workspace, solve_each_in_plane, solve_in_plane,
+    Quality, SolveError, SolverConfig, Workspace, solve_each_in_plane, solve_in_plane,
 };
 
 /// Which tracker turns the reference into joint commands.
@@ -383,9 +383,11 @@ impl<T: Real> Tracker<T> {
                 },
             ) => {
                 let gains = (k_position, k_orientation);
-                let (p, s) = Self::predictor(&self.q, &mut self.ws, robot, c, config, gains)?;
+                let (p, sigma, quality) =
+                    Self::predictor(&self.q, &mut self.ws, robot, c, config, gains)?;
+                let qdot = p.nominal;
                 predictor = Some(p);
-                (s.qdot, s.sigma_min, Some(s.quality))
+                (qdot, sigma, Some(quality))
             }
         };
         let cartesian = matches!(now, Sample::Cartesian(_));
@@ -472,8 +474,9 @@ impl<T: Real> Tracker<T> {
     }
 
     /// The resolved-rate predictor at the joints commanded so far, for the reference `c`
-    /// at the tracker's time, and the solve of the reference's own twist there. One solve
-    /// for both requests: the twist, and the pose error times the gains.
+    /// at the tracker's time, with the smallest singular value and the quality of the solve
+    /// of the reference's own twist there. One solve for both requests: the twist, and the
+    /// pose error times the gains.
     // Out of line: inlined into the step, its Jacobian and solve would add to the frame
     // under which the target's IK and the corrector's solve run (the M0's stack went from
     // 7.9 to 8.6 KB).
@@ -485,7 +488,7 @@ impl<T: Real> Tracker<T> {
         c: &CartesianSample<T>,
         config: &ControlConfig<T>,
         (k_position, k_orientation): (T, T),
-    ) -> Result<(Predictor<T>, Solution<T>), ControlError> {
+    ) -> Result<(Predictor<T>, T, Quality), ControlError> {
         let trig = Trig::new(q);
         let j = PlaneJacobian::from_trig(robot, &trig);
         let at = tool_pose_from_trig(robot, &trig);
@@ -508,7 +511,8 @@ impl<T: Real> Tracker<T> {
             nominal: nominal.qdot,
             correction: corrected.qdot,
         };
-        Ok((p, nominal))
+        // Only what the step reads: the whole solution was copied out through `memcpy`.
+        Ok((p, nominal.sigma_min, nominal.quality))
     }
 
     /// The joints at motion time `tau`, with the resolved-rate predictor at the tracker's

@@ -124,6 +124,9 @@ impl<T: Real> SolverConfig<T> {
 
 /// How the solution relates to the request.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+// A word, not a byte: a `Solution` is then words without padding, which the M0 copies a
+// word at a time; with a byte, its copies started at the padding and went byte by byte.
+#[repr(u32)]
 pub enum Quality {
     /// The twist is feasible and was solved without damping.
     Exact,

@@ -527,9 +527,13 @@ impl<T: Real> Tracker<T> {
     ) -> Result<Joints<T>, ControlError> {
         // Kept where the next period's step finds it: the period ends at this reference
         // if the target is committed.
-        let sample = Self::reference(motion, tau)?;
-        let (_, next) = self.next_reference.insert((tau, sample));
-        match (&*next, self.kind) {
+        let next = match motion.sample(tau) {
+            // Moved once, from the sample's Result to where it is kept: through `?`, the
+            // error's conversion added a copy (each a `memcpy` call).
+            Ok(sample) => &self.next_reference.insert((tau, sample)).1,
+            Err(e) => return Err(ControlError::Trajectory(e)),
+        };
+        match (next, self.kind) {
             (Sample::Joint(j), _) => Ok(j.q),
             (Sample::Cartesian(_), TrackerKind::FeedForward) => {
                 Self::joints_of(&mut self.ik_cache, &self.q, robot, next, &config.ik)

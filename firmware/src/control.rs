@@ -273,7 +273,10 @@ impl<T: Real> Tracker<T> {
         let cache = match ik_cache {
             Some(k) if k.config == *ik && same_pose(&k.pose, &pose) => k,
             entry => {
-                let solutions = solve_bases(robot, &pose, ik, Bases::WithinLimits)?;
+                // Read where the solve wrote them: moved out of the Result, the branches
+                // were copied once more (a `memcpy` call).
+                let solved = solve_bases(robot, &pose, ik, Bases::WithinLimits);
+                let solutions = solved.as_ref().map_err(|e| *e)?;
                 let mut branches = [None; 4];
                 for (slot, b) in branches.iter_mut().zip(solutions.branches.iter()) {
                     *slot = Some(*b);

@@ -34,9 +34,7 @@ use crate::orientation::rotation_error;
 use crate::robot::{JOINTS, Joints, Robot};
 use crate::scalar::{Real, from_f64, is_finite, scaled};
 use crate::trajectory::{CartesianSample, Motion, Sample, Trajectory, TrajectoryError};
-use crate::twist::{
-    Quality, SolveError, SolverConfig, Workspace, solve_each_in_plane, solve_in_plane,
-};
+use crate::twist::{SolveError, SolverConfig, Workspace, rates_each_in_plane};
 
 /// Which tracker turns the reference into joint commands.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -141,8 +139,6 @@ pub struct Command<T: Real> {
     pub slowdown: T,
     /// Smallest singular value of J at the command (Cartesian motions; 0 otherwise).
     pub sigma_min: T,
-    /// Quality of the inverse velocity kinematics (Cartesian motions).
-    pub quality: Option<Quality>,
     /// A joint whose command was held at its limit this period.
     pub limited: Option<usize>,
     /// True once the motion's end has been reached.
@@ -368,15 +364,17 @@ impl<T: Real> Tracker<T> {
         // The resolved-rate tracker linearises at the joints commanded so far, and solves
         // its predictor's correction there in the same solve.
         let mut predictor = None;
-        let (qdot_nominal, sigma, quality) = match (now, self.kind) {
-            (Sample::Joint(j), _) => (j.qdot, T::zero(), None),
+        // Rates alone (`rates_each_in_plane`): the residuals and qualities of solutions
+        // would go unread.
+        let (qdot_nominal, sigma) = match (now, self.kind) {
+            (Sample::Joint(j), _) => (j.qdot, T::zero()),
             (Sample::Cartesian(c), TrackerKind::FeedForward) => {
                 let q_ref = Self::joints_of(&mut self.ik_cache, &self.q, robot, now, &config.ik)
                     .map_err(ControlError::Ik)?;
                 let j = PlaneJacobian::from_trig(robot, &Trig::new(&q_ref));
-                let s = solve_in_plane(&j, &twist_of(c), &config.solver, &mut self.ws)
+                let s = rates_each_in_plane(&j, [&twist_of(c)], &config.solver, &mut self.ws)
                     .map_err(ControlError::Solve)?;
-                (s.qdot, s.sigma_min, Some(s.quality))
+                (s.qdot[0], s.sigma_min)
             }
             (
                 Sample::Cartesian(c),
@@ -386,16 +384,15 @@ impl<T: Real> Tracker<T> {
                 },
             ) => {
                 let gains = (k_position, k_orientation);
-                let (p, sigma, quality) =
-                    Self::predictor(&self.q, &mut self.ws, robot, c, config, gains)?;
+                let (p, sigma) = Self::predictor(&self.q, &mut self.ws, robot, c, config, gains)?;
                 let qdot = p.nominal;
                 predictor = Some(p);
-                (qdot, sigma, Some(quality))
+                (qdot, sigma)
             }
         };
         let cartesian = matches!(now, Sample::Cartesian(_));
         // 2. The time scale: user, singularity, speed.
-        let s_sing = if quality.is_some() {
+        let s_sing = if cartesian {
             singularity_scale(config, sigma)
         } else {
             T::one()
@@ -459,17 +456,13 @@ impl<T: Real> Tracker<T> {
         self.q = q_next;
         self.tau = tau_next;
         self.elapsed += dt;
-        let sigma_at = match (cartesian, quality) {
-            (true, Some(_)) => sigma,
-            _ => T::zero(),
-        };
+        let sigma_at = if cartesian { sigma } else { T::zero() };
         Ok(Command {
             q: q_next,
             qdot,
             tau: tau_next,
             slowdown: scale.quotient(config.speed_scale.max(from_f64(1e-6))),
             sigma_min: sigma_at,
-            quality,
             limited,
             done: tau_next >= motion.duration(),
             step,
@@ -477,9 +470,8 @@ impl<T: Real> Tracker<T> {
     }
 
     /// The resolved-rate predictor at the joints commanded so far, for the reference `c`
-    /// at the tracker's time, with the smallest singular value and the quality of the solve
-    /// of the reference's own twist there. One solve for both requests: the twist, and the
-    /// pose error times the gains.
+    /// at the tracker's time, with the smallest singular value there. One solve for both
+    /// requests: the reference's own twist, and the pose error times the gains.
     // Out of line: inlined into the step, its Jacobian and solve would add to the frame
     // under which the target's IK and the corrector's solve run (the M0's stack went from
     // 7.9 to 8.6 KB).
@@ -491,7 +483,7 @@ impl<T: Real> Tracker<T> {
         c: &CartesianSample<T>,
         config: &ControlConfig<T>,
         (k_position, k_orientation): (T, T),
-    ) -> Result<(Predictor<T>, T, Quality), ControlError> {
+    ) -> Result<(Predictor<T>, T), ControlError> {
         let trig = Trig::new(q);
         let j = PlaneJacobian::from_trig(robot, &trig);
         let at = tool_pose_from_trig(robot, &trig);
@@ -507,15 +499,16 @@ impl<T: Real> Tracker<T> {
                 eo[r - 3].times(k_orientation)
             }
         });
-        let [nominal, corrected] =
-            solve_each_in_plane(&j, [&twist_of(c), &correction], &config.solver, ws)
-                .map_err(ControlError::Solve)?;
-        let p = Predictor {
-            nominal: nominal.qdot,
-            correction: corrected.qdot,
-        };
-        // Only what the step reads: the whole solution was copied out through `memcpy`.
-        Ok((p, nominal.sigma_min, nominal.quality))
+        let s = rates_each_in_plane(&j, [&twist_of(c), &correction], &config.solver, ws)
+            .map_err(ControlError::Solve)?;
+        let [nominal, correction] = s.qdot;
+        Ok((
+            Predictor {
+                nominal,
+                correction,
+            },
+            s.sigma_min,
+        ))
     }
 
     /// The joints at motion time `tau`, with the resolved-rate predictor at the tracker's
@@ -564,9 +557,9 @@ impl<T: Real> Tracker<T> {
                     let (ep, eo) = pose_error(&target, &tool_pose_from_trig(robot, &t));
                     let delta = Twist::from_fn(|r, _| if r < 3 { ep[r] } else { eo[r - 3] });
                     let j = PlaneJacobian::from_trig(robot, &t);
-                    let s = solve_in_plane(&j, &delta, &config.solver, &mut self.ws)
+                    let s = rates_each_in_plane(&j, [&delta], &config.solver, &mut self.ws)
                         .map_err(ControlError::Solve)?;
-                    q += s.qdot;
+                    q += s.qdot[0];
                 }
                 Ok(q)
             }

@@ -7,6 +7,8 @@
 //! is (the smallest singular value), and sums that up as a [`Quality`]:
 //! [`Quality::Exact`] (feasible, undamped), [`Quality::Degraded`] (damped near a
 //! singularity) or [`Quality::Infeasible`] (the twist is not one this arm can make).
+//! A caller that reads only the joint rates and the conditioning (the trackers, every tick)
+//! asks for [`Rates`] ([`rates_each_in_plane`]): the same rates, without the residuals.
 //!
 //! Everything runs through a Cholesky factorisation (no SVD), so it works in fixed point.
 //! The smallest singular value comes from inverse iteration, warm-started from the previous
@@ -37,6 +39,7 @@ use crate::scalar::{Real, from_f64, is_finite, sqrt, to_f32};
 mod cholesky;
 mod inverse_iteration;
 mod ldl;
+mod outcome;
 mod planar;
 #[cfg(test)]
 mod tests;
@@ -45,9 +48,12 @@ mod vector;
 use cholesky::Factor;
 use inverse_iteration::smallest_eigenvalue_shifted;
 use ldl::Ldl;
+use outcome::{Outcome, Solutions, Solved};
+
+pub use outcome::Rates;
 use vector::{amax, dot};
 
-pub use planar::{solve_each_in_plane, solve_in_plane};
+pub use planar::{rates_each_in_plane, solve_each_in_plane, solve_in_plane};
 
 /// xi = J qdot: the tool twist (v, omega) in frame 0 produced by joint rates `qdot`.
 pub fn forward<T: Real>(j: &Jacobian<T>, qdot: &Joints<T>) -> Twist<T> {
@@ -430,7 +436,7 @@ pub fn solve_each<T: Real, const K: usize>(
     const { assert!(K >= 1 && K <= MAX_REQUESTS, "1 to MAX_REQUESTS requests") };
     // Column-major storage: `j.data.0[c]` is column c of J.
     let xis = requests.map(|xi| xi.data.0[0]);
-    solve_columns(&j.data.0, xis, General, config, ws)
+    solve_columns::<_, K, _, Solutions>(&j.data.0, xis, General, config, ws)
 }
 
 /// What the joint-space form may assume of the columns it is given, and the frame their
@@ -475,14 +481,14 @@ impl<T: Real> Form<T> for General {
     }
 }
 
-/// The solve of `xis` on the columns `cols` of J, both in one frame.
-fn solve_columns<T: Real, const K: usize, F: Form<T>>(
+/// The solve of `xis` on the columns `cols` of J, both in one frame, finished as `O`.
+fn solve_columns<T: Real, const K: usize, F: Form<T>, O: Outcome<T, K>>(
     cols: &[[T; 6]; JOINTS],
     xis: [[T; 6]; K],
     form: F,
     config: &SolverConfig<T>,
     ws: &mut Workspace<T>,
-) -> Result<[Solution<T>; K], SolveError> {
+) -> Result<O::Output, SolveError> {
     let sw = square_root_weights(config, &xis, cols)?;
     let active = config
         .weights
@@ -516,9 +522,14 @@ fn solve_columns<T: Real, const K: usize, F: Form<T>>(
             &mut rates,
         )?
     };
-    let conditioning = (sigma, lambda);
-    Ok(core::array::from_fn(|k| {
-        prepared[k].solution(rates[k], cols, form, sw.as_ref(), conditioning, config)
+    Ok(O::finish(&Solved {
+        prepared: &prepared,
+        rates: &rates,
+        cols,
+        form,
+        sw: sw.as_ref(),
+        conditioning: (sigma, lambda),
+        config,
     }))
 }
 
@@ -601,6 +612,16 @@ impl<T: Real> Prepared<T> {
         };
     }
 
+    /// The joint rates from the scaled ones the form solved for.
+    #[inline(always)]
+    fn unscaled(&self, scaled: [T; JOINTS]) -> [T; JOINTS] {
+        if self.exponent == 0 {
+            scaled
+        } else {
+            scaled.map(|v| v.scale_by_power_of_two(-self.exponent))
+        }
+    }
+
     /// The solution from the scaled rates the form solved for.
     #[inline(always)]
     fn solution<F: Form<T>>(
@@ -612,11 +633,7 @@ impl<T: Real> Prepared<T> {
         (sigma, lambda): (T, T),
         config: &SolverConfig<T>,
     ) -> Solution<T> {
-        let qdot = if self.exponent == 0 {
-            scaled
-        } else {
-            scaled.map(|v| v.scale_by_power_of_two(-self.exponent))
-        };
+        let qdot = self.unscaled(scaled);
         // xi - J qdot, unweighted (then weighted for the relative residual), column by
         // column: each step is one independent update of all six rows.
         let residual: [T; 6] = cols.iter().zip(&qdot).fold(self.xi, |acc, (c, &q)| {

@@ -21,6 +21,7 @@
 use super::cholesky::Factor;
 use super::inverse_iteration::smallest_eigenvalue_shifted;
 use super::ldl::Ldl;
+use super::outcome::{Outcome, Rates, Solutions};
 use super::{
     Form, General, MAX_REQUESTS, Prepared, Solution, SolveError, SolverConfig, Workspace, diagonal,
     screen_inputs, shift_for, sigma_and_damping, solve_columns, wide_range,
@@ -83,6 +84,18 @@ pub fn solve_in_plane<T: Real>(
     Ok(s)
 }
 
+/// [`solve_each_in_plane`]'s joint rates, smallest singular value and damping, bit for
+/// bit, without the residuals and qualities: for a caller that reads neither (the
+/// trackers).
+pub fn rates_each_in_plane<T: Real, const K: usize>(
+    p: &PlaneJacobian<T>,
+    requests: [&Twist<T>; K],
+    config: &SolverConfig<T>,
+    ws: &mut Workspace<T>,
+) -> Result<Rates<T, K>, SolveError> {
+    solve_each_in::<_, K, Rates<T, K>>(p, requests, config, ws, blocks_for(config))
+}
+
 /// [`super::solve_each`] at the Jacobian `p`, given in the arm's plane; requests and
 /// residuals in frame 0. Fixed point solves on the blocks; floating point keeps the general
 /// form in frame 0, whose one factor of the whole serves its inverse iteration and its
@@ -96,8 +109,12 @@ pub fn solve_each_in_plane<T: Real, const K: usize>(
     config: &SolverConfig<T>,
     ws: &mut Workspace<T>,
 ) -> Result<[Solution<T>; K], SolveError> {
-    let blocks = !wide_range::<T>() && turn_invariant(config);
-    solve_each_in(p, requests, config, ws, blocks)
+    solve_each_in::<_, K, Solutions>(p, requests, config, ws, blocks_for(config))
+}
+
+/// Whether a solve in the plane takes the blocks: fixed point, with turn-invariant weights.
+fn blocks_for<T: Real>(config: &SolverConfig<T>) -> bool {
+    !wide_range::<T>() && turn_invariant(config)
 }
 
 /// Whether a turn about z leaves the task's weights alone.
@@ -109,21 +126,21 @@ pub(super) fn turn_invariant<T: Real>(config: &SolverConfig<T>) -> bool {
 }
 
 /// [`solve_each_in_plane`] on the blocks (`blocks`, for turn-invariant weights: the caller
-/// checks) or in frame 0 by the general form.
-pub(super) fn solve_each_in<T: Real, const K: usize>(
+/// checks) or in frame 0 by the general form, finished as `O`.
+pub(super) fn solve_each_in<T: Real, const K: usize, O: Outcome<T, K>>(
     p: &PlaneJacobian<T>,
     requests: [&Twist<T>; K],
     config: &SolverConfig<T>,
     ws: &mut Workspace<T>,
     blocks: bool,
-) -> Result<[Solution<T>; K], SolveError> {
+) -> Result<O::Output, SolveError> {
     const { assert!(K >= 1 && K <= MAX_REQUESTS, "1 to MAX_REQUESTS requests") };
     if blocks {
         let xis = requests.map(|xi| p.to_plane(&xi.data.0[0]));
-        solve_columns(&p.columns(), xis, ArmPlane(p), config, ws)
+        solve_columns::<_, K, _, O>(&p.columns(), xis, ArmPlane(p), config, ws)
     } else {
         let xis = requests.map(|xi| xi.data.0[0]);
-        solve_columns(&p.in_frame_0().data.0, xis, General, config, ws)
+        solve_columns::<_, K, _, O>(&p.in_frame_0().data.0, xis, General, config, ws)
     }
 }
 

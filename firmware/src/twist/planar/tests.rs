@@ -99,9 +99,13 @@ fn blocks_match_the_reference(config: &SolverConfig<f64>, seed: &mut u64) -> usi
         if !well_separated(&j, config) {
             continue;
         }
-        let Ok(blocks) =
-            solve_each_in(&p, [&feasible, &other], config, &mut Workspace::new(), true)
-        else {
+        let Ok(blocks) = solve_each_in::<_, 2, Solutions>(
+            &p,
+            [&feasible, &other],
+            config,
+            &mut Workspace::new(),
+            true,
+        ) else {
             assert!(matches!(config.damping, Damping::None));
             assert!(sigma_min_svd(&j, &[1.0; 6]) < 1e-3);
             continue;
@@ -206,4 +210,57 @@ fn each_block_keeps_its_own_iteration_when_the_smaller_one_changes() {
         turn_smaller > 50 && pitch_smaller > 50,
         "{turn_smaller} {pitch_smaller}"
     );
+}
+
+/// [`rates_each_in_plane`] against the solve it shortens, on two workspaces that see the
+/// same sequence (so the warm starts agree too): the same rates, bit for bit, and the same
+/// conditioning, for two requests on one Jacobian and for one.
+fn shortened_solves_agree<T: Real>(config: &SolverConfig<T>, seed: &mut u64) {
+    let r = Robot::<f64>::lynx();
+    let (mut ws_full, mut ws_short) = (Workspace::new(), Workspace::new());
+    for _ in 0..300 {
+        let p = plane_at::<T>(&random_q(&r, seed));
+        // Requests from 1e-4 to 1 in size: in fixed point each is solved at its own scale,
+        // and its rates scaled back by its exponent.
+        let size = 10f64.powf(-4.0 * lcg(seed));
+        let nominal = Twist::from_fn(|_, _| from_f64::<T>(size * (2.0 * lcg(seed) - 1.0)));
+        let correction = Twist::from_fn(|_, _| from_f64::<T>(0.01 * (2.0 * lcg(seed) - 1.0)));
+        let full = solve_each_in_plane(&p, [&nominal, &correction], config, &mut ws_full);
+        let short = rates_each_in_plane(&p, [&nominal, &correction], config, &mut ws_short);
+        assert_eq!(short, full.map(rates_of));
+        let full = solve_each_in_plane(&p, [&correction], config, &mut ws_full);
+        let short = rates_each_in_plane(&p, [&correction], config, &mut ws_short);
+        assert_eq!(short, full.map(rates_of));
+    }
+}
+
+/// The rates and conditioning of solutions, as [`Rates`] holds them.
+fn rates_of<T: Real, const K: usize>(s: [Solution<T>; K]) -> Rates<T, K> {
+    Rates {
+        qdot: s.map(|s| s.qdot),
+        sigma_min: s[0].sigma_min,
+        damping: s[0].damping,
+    }
+}
+
+#[test]
+fn the_rates_alone_are_the_solutions_rates_bit_for_bit() {
+    let mut seed = 29u64;
+    let uneven = [1.0, 2.0, 1.0, 1.0, 1.0, 1.0];
+    for weights in [None, Some(uneven)] {
+        let weighted = |mut c: SolverConfig<Fixed>| {
+            c.weights = weights.map(|w| SVector::from_fn(|i, _| from_f64(w[i])));
+            c
+        };
+        // Fixed point on the blocks, and in frame 0 for weights that couple them; damped,
+        // as the tracker solves (undamped least squares overflows the format near a
+        // singularity, which debug builds trap).
+        shortened_solves_agree(&weighted(SolverConfig::damped()), &mut seed);
+        let mut config = SolverConfig::<f32>::damped();
+        config.weights = weights.map(|w| SVector::from_fn(|i, _| w[i] as f32));
+        shortened_solves_agree(&config, &mut seed);
+        let mut config = SolverConfig::<f64>::damped();
+        config.weights = weights.map(SVector::from);
+        shortened_solves_agree(&config, &mut seed);
+    }
 }

@@ -49,10 +49,9 @@ use cholesky::Factor;
 use inverse_iteration::smallest_eigenvalue_shifted;
 use ldl::Ldl;
 use outcome::{Outcome, Solutions, Solved};
-
-pub use outcome::Rates;
 use vector::{amax, dot};
 
+pub use outcome::Rates;
 pub use planar::{rates_each_in_plane, solve_each_in_plane, solve_in_plane};
 
 /// xi = J qdot: the tool twist (v, omega) in frame 0 produced by joint rates `qdot`.

@@ -248,14 +248,12 @@ fn the_rates_alone_are_the_solutions_rates_bit_for_bit() {
     let mut seed = 29u64;
     let uneven = [1.0, 2.0, 1.0, 1.0, 1.0, 1.0];
     for weights in [None, Some(uneven)] {
-        let weighted = |mut c: SolverConfig<Fixed>| {
-            c.weights = weights.map(|w| SVector::from_fn(|i, _| from_f64(w[i])));
-            c
-        };
         // Fixed point on the blocks, and in frame 0 for weights that couple them; damped,
         // as the tracker solves (undamped least squares overflows the format near a
         // singularity, which debug builds trap).
-        shortened_solves_agree(&weighted(SolverConfig::damped()), &mut seed);
+        let mut config = SolverConfig::<Fixed>::damped();
+        config.weights = weights.map(|w| SVector::from_fn(|i, _| from_f64(w[i])));
+        shortened_solves_agree(&config, &mut seed);
         let mut config = SolverConfig::<f32>::damped();
         config.weights = weights.map(|w| SVector::from_fn(|i, _| w[i] as f32));
         shortened_solves_agree(&config, &mut seed);

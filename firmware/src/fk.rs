@@ -205,6 +205,7 @@ pub fn joint_origins<T: Real>(robot: &Robot<T>, q: &Joints<T>) -> JointOrigins<T
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::test_rng::uniform;
     use nalgebra::Matrix4;
 
     fn dh(a: f64, alpha: f64, d: f64, theta: f64) -> Matrix4<f64> {
@@ -244,12 +245,7 @@ mod tests {
     fn closed_form_equals_the_dh_chain() {
         let r = Robot::<f64>::lynx();
         let mut seed = 12345u64;
-        let mut next = || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            ((seed >> 11) as f64 / (1u64 << 53) as f64) * 6.0 - 3.0
-        };
+        let mut next = || uniform(&mut seed) * 6.0 - 3.0;
         for _ in 0..500 {
             let q = Joints::from_fn(|_, _| next());
             let m = dh_chain(&r, &q);

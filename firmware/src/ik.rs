@@ -438,13 +438,7 @@ fn orthonormality_deviation<T: Real>(r: &Matrix3<T>) -> T {
 mod tests {
     use super::*;
     use crate::fk::tool_pose;
-
-    fn lcg(seed: &mut u64) -> f64 {
-        *seed = seed
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (*seed >> 11) as f64 / (1u64 << 53) as f64
-    }
+    use crate::test_rng::uniform;
 
     #[test]
     fn ik_of_fk_recovers_q_on_one_branch_and_every_branch_reproduces_the_pose() {
@@ -452,7 +446,8 @@ mod tests {
         let mut seed = 11u64;
         let cfg = IkConfig::default();
         for _ in 0..2000 {
-            let q = Joints::from_fn(|i, _| r.lower[i] + (r.upper[i] - r.lower[i]) * lcg(&mut seed));
+            let q =
+                Joints::from_fn(|i, _| r.lower[i] + (r.upper[i] - r.lower[i]) * uniform(&mut seed));
             let pose = tool_pose(&r, &q);
             let sol = solve(&r, &pose, &cfg).unwrap();
             let found = sol.branches.iter().any(|b| (b.q - q).amax() < 1e-9);
@@ -485,9 +480,10 @@ mod tests {
         let (mut pruned_any, mut back_kept) = (false, false);
         for r in [&lynx, &wide] {
             for _ in 0..1000 {
-                let q =
-                    Joints::from_fn(|i, _| r.lower[i] + (r.upper[i] - r.lower[i]) * lcg(&mut seed));
-                let reference = Joints::from_fn(|i, _| q[i] + 0.3 * (lcg(&mut seed) - 0.5));
+                let q = Joints::from_fn(|i, _| {
+                    r.lower[i] + (r.upper[i] - r.lower[i]) * uniform(&mut seed)
+                });
+                let reference = Joints::from_fn(|i, _| q[i] + 0.3 * (uniform(&mut seed) - 0.5));
                 let pose = tool_pose(r, &q);
                 let full = solve(r, &pose, &cfg).unwrap();
                 let some = solve_bases(r, &pose, &cfg, Bases::WithinLimits).unwrap();

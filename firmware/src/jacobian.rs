@@ -174,14 +174,8 @@ pub fn jacobian<T: Real>(robot: &Robot<T>, q: &Joints<T>) -> Jacobian<T> {
 mod tests {
     use super::*;
     use crate::fk::tool_pose;
+    use crate::test_rng::uniform;
     use nalgebra::{Matrix3, Vector3};
-
-    fn lcg(seed: &mut u64) -> f64 {
-        *seed = seed
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (*seed >> 11) as f64 / (1u64 << 53) as f64
-    }
 
     /// omega from R(q + h e_i) R(q - h e_i)^T = exp(2h [omega]x): the rotation's log, taken
     /// from the skew part (accurate to O(angle^3) for the tiny angles here; an acos-based
@@ -201,7 +195,8 @@ mod tests {
         let h = 1e-6;
         let mut worst = 0.0f64;
         for _ in 0..1000 {
-            let q = Joints::from_fn(|i, _| r.lower[i] + (r.upper[i] - r.lower[i]) * lcg(&mut seed));
+            let q =
+                Joints::from_fn(|i, _| r.lower[i] + (r.upper[i] - r.lower[i]) * uniform(&mut seed));
             let j = jacobian(&r, &q);
             for i in 0..5 {
                 let mut qp = q;

@@ -47,3 +47,6 @@ pub mod singularity;
 pub mod stopwatch;
 pub mod trajectory;
 pub mod twist;
+
+#[cfg(test)]
+mod test_rng;

@@ -637,13 +637,14 @@ pub fn is_finite<T: Real>(x: T) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::test_rng::advance_seed;
 
     #[test]
     fn matrix_product_gives_the_bits_of_star() {
         use nalgebra::{Matrix3, Vector3};
         let mut seed = 11u64;
         let mut next = || {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1);
+            advance_seed(&mut seed);
             // Rotation-sized entries, in [-1, 1].
             Fixed::from_bits(((seed >> 33) as i32 >> 9) - (1 << 21))
         };
@@ -804,7 +805,7 @@ mod tests {
         let mut seed = 5u64;
         for _ in 0..20_000 {
             let mut next = || {
-                seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1);
+                advance_seed(&mut seed);
                 (seed >> 32) as i32 >> (seed % 24)
             };
             let d = Fixed::from_bits(next());

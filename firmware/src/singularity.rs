@@ -176,6 +176,7 @@ pub fn analyse<T: Real>(robot: &Robot<T>, q: &Joints<T>, tol: &Tolerances<T>) ->
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::test_rng::uniform;
     use core::f64::consts::FRAC_PI_2;
 
     fn at(q: [f64; 5]) -> Analysis<f64> {
@@ -236,12 +237,8 @@ mod tests {
         let r = Robot::<f64>::lynx();
         let mut seed = 3u64;
         for _ in 0..300 {
-            let q = Joints::from_fn(|i, _| {
-                seed = seed
-                    .wrapping_mul(6364136223846793005)
-                    .wrapping_add(1442695040888963407);
-                r.lower[i] + (r.upper[i] - r.lower[i]) * ((seed >> 11) as f64 / (1u64 << 53) as f64)
-            });
+            let q =
+                Joints::from_fn(|i, _| r.lower[i] + (r.upper[i] - r.lower[i]) * uniform(&mut seed));
             let t = Trig::new(&q);
             let j = jacobian_from_trig(&r, &t);
             let mut eig: std::vec::Vec<f64> = (j.transpose() * j)

@@ -788,6 +788,7 @@ pub fn as_f32<T: FracBits>(bits: i32) -> f32 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::test_rng::advance_seed;
     use simba::scalar::{FixedI8F24, FixedI16F16};
 
     const U16: f64 = 1.0 / 65536.0;
@@ -862,7 +863,7 @@ mod tests {
     fn ratio_gives_the_bits_of_slash_and_saturates_where_it_would_fail() {
         let mut seed = 5u64;
         for i in 0..200_000 {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1);
+            advance_seed(&mut seed);
             // Quotients in range: a numerator below the divisor times 2^15 (I16F16).
             let d = (seed as i32) | 1;
             let n = if i % 2 == 0 {
@@ -888,7 +889,7 @@ mod tests {
     fn quotient_is_within_half_an_ulp_and_a_relative_4e_8() {
         let mut seed = 11u64;
         for i in 0..300_000 {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1);
+            advance_seed(&mut seed);
             // Wide operands, then ones of the solver's sizes (|x| < 2^8 in I16F16).
             let (n, d) = if i % 2 == 0 {
                 ((seed >> 32) as i32, seed as i32)
@@ -943,7 +944,7 @@ mod tests {
             }
         }
         let random = (0..200_000).map(|_| {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1);
+            advance_seed(&mut seed);
             // Magnitudes up to 2^(16 + k) for k in 0..15: products from tiny to the edge.
             let k = (seed >> 60) as u32;
             ((seed >> 32) as i32 >> (15 - k), (seed as i32) >> (15 - k))
@@ -984,7 +985,7 @@ mod tests {
             i32::MIN,
         ];
         let random = (0..200_000).map(|_| {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1);
+            advance_seed(&mut seed);
             let k = (seed >> 59) as u32;
             ((seed >> 32) as i32 >> (k % 31), (seed as i32) >> (k / 2))
         });
@@ -1028,7 +1029,7 @@ mod tests {
             i32::MIN,
         ];
         let random = (0..100_000).map(|_| {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1);
+            advance_seed(&mut seed);
             (seed >> 32) as i32 >> ((seed >> 27) % 32)
         });
         for x in edges.into_iter().chain(random) {
@@ -1059,7 +1060,7 @@ mod tests {
             0xffff_ffff,
         ];
         let random = (0..100_000).map(|_| {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1);
+            advance_seed(&mut seed);
             (seed as i64) >> (seed >> 58)
         });
         for x in edges.into_iter().chain(random) {
@@ -1083,7 +1084,7 @@ mod tests {
             }
         }
         for _ in 0..500_000 {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1);
+            advance_seed(&mut seed);
             let (a, b) = ((seed >> 32) as i32, seed as i32);
             assert_eq!(
                 product_of_halves(a, b),
@@ -1099,7 +1100,7 @@ mod tests {
         for i in 0..200_000 {
             let mut pairs = [(0i32, 0i32); 6];
             for p in pairs.iter_mut() {
-                seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1);
+                advance_seed(&mut seed);
                 // Full-range factors for a single product, solver-sized ones for six.
                 *p = if i % 3 == 0 {
                     ((seed >> 32) as i32, seed as i32)
@@ -1157,7 +1158,7 @@ mod tests {
     fn mulhi_is_within_two_units_below_the_exact_product() {
         let mut seed = 7u64;
         for _ in 0..200_000 {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1);
+            advance_seed(&mut seed);
             let a = (seed >> 32) as i32;
             let b = seed as i32;
             let exact = ((i64::from(a) * i64::from(b)) >> 32) as i32;
@@ -1225,7 +1226,7 @@ mod tests {
         let mut worst_div = 0.0f64;
         let mut seed = 11u64;
         for _ in 0..200_000 {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1);
+            advance_seed(&mut seed);
             let d = ((seed >> 33) as u32).max(1) >> (seed as u32 % 31);
             let d = d.max(1);
             let n = ((seed >> 8) as u32 % 1_000_003) as u64 * u64::from(d) / 1_000_003;
@@ -1242,7 +1243,7 @@ mod tests {
         let mut worst = 0.0f64;
         let mut seed = 3u64;
         for _ in 0..300_000 {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1);
+            advance_seed(&mut seed);
             // Magnitudes from 1 unit to the whole range, in every ratio.
             let y = ((seed >> 33) as i32) >> (seed % 31);
             let x = ((seed >> 1) as i32) >> ((seed >> 40) % 31);
@@ -1321,7 +1322,7 @@ mod tests {
     fn hypot_is_within_half_an_ulp_and_a_relative_1_2e_7() {
         let mut seed = 5u64;
         for _ in 0..300_000 {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1);
+            advance_seed(&mut seed);
             let a = ((seed >> 33) as i32) >> (seed % 31);
             let b = ((seed >> 1) as i32) >> ((seed >> 40) % 31);
             let want = (a as f64).hypot(b as f64);
@@ -1376,7 +1377,7 @@ mod tests {
             -0x01ff_ffff,
         ];
         for i in 0..400_000u32 {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1);
+            advance_seed(&mut seed);
             // Full-width bits (ties and carries into the next power of two), then short ones.
             let bits = match i % 3 {
                 0 => (seed >> 32) as i32,
@@ -1399,7 +1400,7 @@ mod tests {
     fn wire_conversions_agree_with_the_f64_path() {
         let mut seed = 9u64;
         for i in 0..400_000u32 {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1);
+            advance_seed(&mut seed);
             // Every exponent that matters, both signs, and exact ties.
             let x = if i % 4 == 0 {
                 ((seed >> 40) as i32 - (1 << 23)) as f32 / 131072.0

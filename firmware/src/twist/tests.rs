@@ -22,6 +22,7 @@ fn workspace_start_vectors_are_unit_and_proportional_to_their_seed() {
 }
 use crate::jacobian::jacobian;
 use crate::robot::Robot;
+use crate::test_rng::uniform;
 
 fn j_at(q: [f64; 5]) -> Jacobian<f64> {
     jacobian(&Robot::<f64>::lynx(), &Joints::from_row_slice(&q))
@@ -123,12 +124,7 @@ fn sigma_min_matches_the_eigenvalues_of_jtj() {
         ..SolverConfig::damped()
     };
     for _ in 0..300 {
-        let q = Joints::from_fn(|i, _| {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            r.lower[i] + (r.upper[i] - r.lower[i]) * ((seed >> 11) as f64 / (1u64 << 53) as f64)
-        });
+        let q = Joints::from_fn(|i, _| r.lower[i] + (r.upper[i] - r.lower[i]) * uniform(&mut seed));
         let j = jacobian(&r, &q);
         let want = (j.transpose() * j)
             .symmetric_eigenvalues()
@@ -199,12 +195,7 @@ fn position_only_weights_give_the_exact_minimum_norm_solution() {
 /// random diagonal.
 fn random_spd<const N: usize>(seed: &mut u64) -> SMatrix<f64, N, N> {
     let r = Robot::<f64>::lynx();
-    let mut next = || {
-        *seed = seed
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (*seed >> 11) as f64 / (1u64 << 53) as f64
-    };
+    let mut next = || uniform(seed);
     let q = Joints::from_fn(|i, _| r.lower[i] + (r.upper[i] - r.lower[i]) * next());
     let j = jacobian(&r, &q);
     let (jtj, jjt) = (j.transpose() * j, j * j.transpose());

@@ -4,18 +4,12 @@ use super::*;
 use crate::fk::Trig;
 use crate::robot::{Joints, Robot};
 use crate::scalar::{Fixed, from_f64, to_f64};
+use crate::test_rng::uniform;
 use crate::twist::{Damping, solve_each};
 use nalgebra::{SMatrix, SVector};
 
-fn lcg(seed: &mut u64) -> f64 {
-    *seed = seed
-        .wrapping_mul(6364136223846793005)
-        .wrapping_add(1442695040888963407);
-    (*seed >> 11) as f64 / (1u64 << 53) as f64
-}
-
 fn random_q(r: &Robot<f64>, seed: &mut u64) -> Joints<f64> {
-    Joints::from_fn(|i, _| r.lower[i] + (r.upper[i] - r.lower[i]) * lcg(seed))
+    Joints::from_fn(|i, _| r.lower[i] + (r.upper[i] - r.lower[i]) * uniform(seed))
 }
 
 fn plane_at<T: Real>(q: &Joints<f64>) -> PlaneJacobian<T> {
@@ -93,9 +87,9 @@ fn blocks_match_the_reference(config: &SolverConfig<f64>, seed: &mut u64) -> usi
         let p = plane_at::<f64>(&random_q(&r, seed));
         let j = p.in_frame_0();
         // One feasible request (a joint rate's twist), one that is not.
-        let qd = Joints::from_fn(|_, _| 2.0 * lcg(seed) - 1.0);
+        let qd = Joints::from_fn(|_, _| 2.0 * uniform(seed) - 1.0);
         let feasible = j * qd;
-        let other = Twist::from_fn(|_, _| 0.4 * lcg(seed) - 0.2);
+        let other = Twist::from_fn(|_, _| 0.4 * uniform(seed) - 0.2);
         if !well_separated(&j, config) {
             continue;
         }
@@ -159,7 +153,7 @@ fn weights_a_turn_about_z_changes_are_solved_in_frame_0() {
     let mut seed = 3u64;
     for _ in 0..100 {
         let p = plane_at::<Fixed>(&random_q(&r, &mut seed));
-        let xi = Twist::from_fn(|_, _| from_f64(0.4 * lcg(&mut seed) - 0.2));
+        let xi = Twist::from_fn(|_, _| from_f64(0.4 * uniform(&mut seed) - 0.2));
         let want = solve_each(&p.in_frame_0(), [&xi], &config, &mut Workspace::new());
         let got = solve_each_in_plane(&p, [&xi], &config, &mut Workspace::new());
         assert_eq!(got, want);
@@ -222,9 +216,9 @@ fn shortened_solves_agree<T: Real>(config: &SolverConfig<T>, seed: &mut u64) {
         let p = plane_at::<T>(&random_q(&r, seed));
         // Requests from 1e-4 to 1 in size: in fixed point each is solved at its own scale,
         // and its rates scaled back by its exponent.
-        let size = 10f64.powf(-4.0 * lcg(seed));
-        let nominal = Twist::from_fn(|_, _| from_f64::<T>(size * (2.0 * lcg(seed) - 1.0)));
-        let correction = Twist::from_fn(|_, _| from_f64::<T>(0.01 * (2.0 * lcg(seed) - 1.0)));
+        let size = 10f64.powf(-4.0 * uniform(seed));
+        let nominal = Twist::from_fn(|_, _| from_f64::<T>(size * (2.0 * uniform(seed) - 1.0)));
+        let correction = Twist::from_fn(|_, _| from_f64::<T>(0.01 * (2.0 * uniform(seed) - 1.0)));
         let full = solve_each_in_plane(&p, [&nominal, &correction], config, &mut ws_full);
         let short = rates_each_in_plane(&p, [&nominal, &correction], config, &mut ws_short);
         assert_eq!(short, full.map(rates_of));

@@ -100,11 +100,12 @@ fn product_of_halves(a: i32, b: i32) -> i64 {
 
 /// `(a b) / 2^FRAC` rounded down, wrapping as the `fixed` crate's `*` does (the same bits):
 /// in 32-bit arithmetic from four 16x16 products on 32-bit ARM (`shifted_product`), the
-/// exact 64-bit product shifted elsewhere. In debug builds a result outside `i32` panics, as
-/// `*` does there.
+/// exact product (`widening_mul`) shifted elsewhere. In debug builds a result outside
+/// `i32` panics, as `*` does there.
 #[inline(always)]
 pub fn product<T: FracBits>(a: i32, b: i32) -> i32 {
-    let exact = (i64::from(a) * i64::from(b)) >> T::FRAC;
+    // On ARM in release only the debug check reads it, and it is removed.
+    let exact = widening_mul(a, b) >> T::FRAC;
     debug_assert!(i32::try_from(exact).is_ok(), "fixed-point product overflow");
     if cfg!(target_arch = "arm") {
         shifted_product::<T>(a, b)

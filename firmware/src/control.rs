@@ -340,10 +340,22 @@ impl<T: Real> Tracker<T> {
                 debug_assert_eq!(Ok(*sample), Self::reference(motion, tau), "another motion");
                 Ok(sample)
             }
-            None => {
-                let sample = Self::reference(motion, tau)?;
-                Ok(&next_reference.insert((tau, sample)).1)
-            }
+            None => Self::keep_reference(next_reference, motion, tau),
+        }
+    }
+
+    /// The reference at motion time `t`, kept in `next_reference` and borrowed there.
+    // Matched, not through `?`: the error's conversion added a copy of the sample (a
+    // `memcpy` call on the M0).
+    #[inline(always)]
+    fn keep_reference<'a>(
+        next_reference: &'a mut Option<(T, Sample<T>)>,
+        motion: &Motion<T>,
+        t: T,
+    ) -> Result<&'a Sample<T>, ControlError> {
+        match motion.sample(t) {
+            Ok(sample) => Ok(&next_reference.insert((t, sample)).1),
+            Err(e) => Err(ControlError::Trajectory(e)),
         }
     }
 
@@ -523,12 +535,7 @@ impl<T: Real> Tracker<T> {
     ) -> Result<Joints<T>, ControlError> {
         // Kept where the next period's step finds it: the period ends at this reference
         // if the target is committed.
-        let next = match motion.sample(tau) {
-            // Moved once, from the sample's Result to where it is kept: through `?`, the
-            // error's conversion added a copy (each a `memcpy` call).
-            Ok(sample) => &self.next_reference.insert((tau, sample)).1,
-            Err(e) => return Err(ControlError::Trajectory(e)),
-        };
+        let next = Self::keep_reference(&mut self.next_reference, motion, tau)?;
         match (next, self.kind) {
             (Sample::Joint(j), _) => Ok(j.q),
             (Sample::Cartesian(_), TrackerKind::FeedForward) => {

@@ -26,7 +26,7 @@ use nalgebra::{Matrix3, Vector3};
 
 use crate::fk::{Pose, euler_rotation};
 use crate::robot::{JOINTS, Joints, Robot};
-use crate::scalar::{Real, atan2, from_f64, hypot, is_finite, sqrt, to_f32, wrap_angle};
+use crate::scalar::{Real, atan2, from_f64, hypot, is_finite, scaled, sqrt, to_f32, wrap_angle};
 
 /// Which way the elbow bends.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -300,7 +300,8 @@ pub fn solve_bases<T: Real>(
         });
     }
     let a = pose.approach();
-    let w = o - a * robot.d5;
+    // `scaled`: `*`'s bits, without the M0's 64-bit multiply calls.
+    let w = o - scaled(&a, robot.d5);
     let h = w[2] - robot.d1;
     // The arm's plane contains the base axis, the wrist centre and the approach axis. Its
     // direction comes from both horizontal parts, added with a common sign (the approach

@@ -68,12 +68,63 @@ pub fn pitch_tolerance<T: Real>() -> T {
     from_f64(1e-4)
 }
 
+/// The sines and cosines of a set of Euler angles: a trajectory's sample needs R, W and
+/// c_phi at the same angles, from one `sincos` of each angle (written out, where the
+/// sample asked for six and left the optimiser to merge the repeated calls).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EulerTrig<T: Real> {
+    /// sin theta.
+    pub st: T,
+    /// cos theta.
+    pub ct: T,
+    /// sin phi.
+    pub sp: T,
+    /// cos phi.
+    pub cp: T,
+    /// sin psi.
+    pub ss: T,
+    /// cos psi.
+    pub cs: T,
+}
+
+impl<T: Real> EulerTrig<T> {
+    /// The sines and cosines of `e`'s three angles.
+    pub fn new(e: &Euler<T>) -> Self {
+        let (st, ct) = e.theta.sincos();
+        let (sp, cp) = e.phi.sincos();
+        let (ss, cs) = e.psi.sincos();
+        EulerTrig {
+            st,
+            ct,
+            sp,
+            cp,
+            ss,
+            cs,
+        }
+    }
+
+    /// R = R0 Rx(theta) Ry(phi) Rz(psi): [`rotation`].
+    pub fn rotation(&self) -> Matrix3<T> {
+        euler_rotation(self.st, self.ct, self.sp, self.cp, self.ss, self.cs)
+    }
+
+    /// omega in frame 0 from Euler rates: [`angular_velocity`].
+    pub fn angular_velocity(&self, rates: &Vector3<T>) -> Vector3<T> {
+        let w = rate_matrix(self.st, self.ct, self.sp, self.cp);
+        // nalgebra's `w * rates` term by term, in its order (the first column's product,
+        // then the others added): the same bits in floating point, and each product by
+        // `times`, without the M0's 64-bit multiply calls.
+        Vector3::from_fn(|r, _| {
+            (1..3).fold(w[(r, 0)].times(rates[0]), |acc, k| {
+                acc + w[(r, k)].times(rates[k])
+            })
+        })
+    }
+}
+
 /// R = R0 Rx(theta) Ry(phi) Rz(psi).
 pub fn rotation<T: Real>(e: &Euler<T>) -> Matrix3<T> {
-    let (st, ct) = e.theta.sincos();
-    let (sp, cp) = e.phi.sincos();
-    let (ss, cs) = e.psi.sincos();
-    euler_rotation(st, ct, sp, cp, ss, cs)
+    EulerTrig::new(e).rotation()
 }
 
 /// The angles of R (the inverse of [`rotation`]); an error where phi = +-pi/2.
@@ -98,13 +149,19 @@ pub fn euler<T: Real>(r: &Matrix3<T>) -> Result<Euler<T>, OrientationError> {
 pub fn w_matrix<T: Real>(e: &Euler<T>) -> Matrix3<T> {
     let (st, ct) = e.theta.sincos();
     let (sp, cp) = e.phi.sincos();
+    rate_matrix(st, ct, sp, cp)
+}
+
+/// W from the sines and cosines of theta and phi.
+fn rate_matrix<T: Real>(st: T, ct: T, sp: T, cp: T) -> Matrix3<T> {
     let (z, o) = (T::zero(), T::one());
-    Matrix3::new(z, st, ct * cp, z, -ct, st * cp, o, z, sp)
+    // `times`: `*`'s bits, without the M0's 64-bit multiply calls.
+    Matrix3::new(z, st, ct.times(cp), z, -ct, st.times(cp), o, z, sp)
 }
 
 /// omega in frame 0 from Euler rates.
 pub fn angular_velocity<T: Real>(e: &Euler<T>, rates: &Vector3<T>) -> Vector3<T> {
-    w_matrix(e) * rates
+    EulerTrig::new(e).angular_velocity(rates)
 }
 
 /// Euler rates from omega (W^-1 omega); an error where W is singular.
@@ -172,6 +229,47 @@ mod tests {
     use super::*;
     use crate::fk::tool_pose;
     use crate::robot::{Joints, Robot};
+    use crate::scalar::Fixed;
+    use crate::test_rng::uniform;
+
+    /// The shared sines and cosines give `w_matrix(e) * rates` bit for bit, down to the sign
+    /// of zero: angles and rates drawn over the arm's range, some of them exactly zero.
+    fn shared_trig_gives_w_times_rates<T: Real>() {
+        let same = |a: T, b: T| a == b && a.is_sign_negative() == b.is_sign_negative();
+        let mut seed = 5u64;
+        let mut draw = |scale: f64| {
+            let u = uniform(&mut seed);
+            // One draw in eight exactly zero, of either sign in floating point.
+            match (u * 8.0) as u32 {
+                0 => from_f64::<T>(0.0),
+                1 => -from_f64::<T>(0.0),
+                _ => from_f64::<T>((2.0 * u - 1.0) * scale),
+            }
+        };
+        for _ in 0..5_000 {
+            let e = Euler {
+                theta: draw(3.1),
+                phi: draw(1.5),
+                psi: draw(3.1),
+            };
+            let rates = Vector3::new(draw(4.0), draw(4.0), draw(4.0));
+            let got = EulerTrig::new(&e).angular_velocity(&rates);
+            let want = w_matrix(&e) * rates;
+            for r in 0..3 {
+                assert!(
+                    same(got[r], want[r]),
+                    "{e:?} {rates:?}: {got:?} vs {want:?}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn the_shared_trig_gives_w_times_the_rates_bit_for_bit() {
+        shared_trig_gives_w_times_rates::<f32>();
+        shared_trig_gives_w_times_rates::<f64>();
+        shared_trig_gives_w_times_rates::<Fixed>();
+    }
 
     #[test]
     fn euler_angles_of_the_arm_are_q1_minus_q234_and_q5() {

@@ -110,24 +110,25 @@ impl<T: Real> Sag<T> {
     /// How far each servo will rest from its command at `q` while asked to move at `qdot`
     /// (rad), in the direction its load turns it: the load over the stiffness, and half the
     /// band on the side of the net torque, the load's less the motor's damping of `qdot`.
+    #[allow(
+        clippy::indexing_slicing,
+        reason = "the joint vectors indexed by `from_fn`'s own rows: cannot panic"
+    )]
     pub fn sag(&self, robot: &Robot<T>, q: &Joints<T>, qdot: &Joints<T>) -> Joints<T> {
         let tau = self.gravity.torques(robot, q);
-        let mut sag = Joints::zeros();
-        let joints = tau.iter().zip(qdot.iter());
-        let figures = self
-            .compliance
-            .iter()
-            .zip(self.half_band.iter())
-            .zip(self.damping.iter());
-        for (s, ((&t, &v), ((&c, &b), &d))) in sag.iter_mut().zip(joints.zip(figures)) {
+        // `times`: `*`'s bits, without the M0's 64-bit multiply calls (20 a tick). By index:
+        // inside the loop over five zipped iterators the products cost more than the calls.
+        Joints::from_fn(|i, _| {
+            let (t, v) = (tau[i], qdot[i]);
             // Clamped before the products: 50 times a heavy payload's 20 N m, or times a
             // speed past any servo's, would overflow I11F21's 1024.
-            let moving = d * v.clamp(-self.speed_span, self.speed_span);
+            let moving = self.damping[i].times(v.clamp(-self.speed_span, self.speed_span));
             let net = t - moving;
-            let side = net.clamp(-self.band_torque, self.band_torque) * self.per_band_torque;
-            *s = t * c + side * b;
-        }
-        sag
+            let side = net
+                .clamp(-self.band_torque, self.band_torque)
+                .times(self.per_band_torque);
+            t.times(self.compliance[i]) + side.times(self.half_band[i])
+        })
     }
 
     /// The command that makes the servos rest at `q` moving at `qdot`: `q` less the sag.

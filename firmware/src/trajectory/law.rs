@@ -7,10 +7,14 @@
 
 use super::scaling::{scaling, waypoint_segment};
 use super::*;
+use crate::scalar::scaled;
 
 pub(super) fn periodic<T: Real>(offset: T, amplitude: T, omega: T, t: T) -> (T, T) {
-    let (s, c) = wrap_angle(omega * t).sincos();
-    (offset + amplitude * s, amplitude * omega * c)
+    // `times` and `scaled` in the Cartesian laws: `*`'s bits, without the M0's 64-bit
+    // multiply calls. The joint laws keep `*`: their ticks cost a third of a Cartesian
+    // one's, and their products written out would add 0.8 KB of flash.
+    let (s, c) = wrap_angle(omega.times(t)).sincos();
+    (offset + amplitude.times(s), amplitude.times(omega).times(c))
 }
 
 pub(super) fn cartesian<T: Real>(
@@ -32,14 +36,15 @@ pub(super) fn cartesian<T: Real>(
     // Equation 6, with the division by r^2 split to stay in fixed-point range.
     let mut unit = [x, y];
     T::divide_all(&mut unit, r);
-    let theta_rate = (unit[0] * velocity[1] - unit[1] * velocity[0]).quotient(r);
+    let theta_rate = (unit[0].times(velocity[1]) - unit[1].times(velocity[0])).quotient(r);
     let euler = Euler {
         theta,
         phi: pitch.0,
         psi: roll.0,
     };
     let rates = Vector3::new(theta_rate, pitch.1, roll.1);
-    if pitch.0.sincos().1.abs() < crate::orientation::pitch_tolerance() {
+    let trig = EulerTrig::new(&euler);
+    if trig.cp.abs() < crate::orientation::pitch_tolerance() {
         return Err(TrajectoryError::Orientation(
             OrientationError::PitchSingular {
                 phi: to_f32(pitch.0),
@@ -52,8 +57,8 @@ pub(super) fn cartesian<T: Real>(
         velocity,
         euler,
         euler_rates: rates,
-        rotation: rotation(&euler),
-        omega: angular_velocity(&euler, &rates),
+        rotation: trig.rotation(),
+        omega: trig.angular_velocity(&rates),
     }))
 }
 
@@ -75,13 +80,13 @@ pub(super) fn law_angles<T: Real>(
             let (x, y, z) = (position[0], position[1], position[2] - d1);
             let r = hypot(x, y);
             let rdot = if r > T::zero() {
-                (x * velocity[0] + y * velocity[1]) / r
+                (x.times(velocity[0]) + y.times(velocity[1])) / r
             } else {
                 T::zero()
             };
             let rho = hypot(r, z);
             let rate = if rho > T::zero() {
-                ((velocity[2] * r - z * rdot) / rho) / rho
+                ((velocity[2].times(r) - z.times(rdot)) / rho) / rho
             } else {
                 T::zero()
             };
@@ -89,7 +94,7 @@ pub(super) fn law_angles<T: Real>(
         }
     };
     let roll = match law.roll {
-        RollLaw::Linear { start, rate } => (start + rate * t, rate),
+        RollLaw::Linear { start, rate } => (start + rate.times(t), rate),
         RollLaw::Sine {
             offset,
             amplitude,
@@ -125,7 +130,7 @@ impl<T: Real> Trajectory<T> for Motion<T> {
                 let mut per_duration = [tc, d[0], d[1], d[2]];
                 T::divide_all(&mut per_duration, self.duration);
                 let [x, vx, vy, vz] = per_duration;
-                let p = start + d * x;
+                let p = start + scaled(&d, x);
                 let v = if moving {
                     Vector3::new(vx, vy, vz)
                 } else {
@@ -148,10 +153,10 @@ impl<T: Real> Trajectory<T> for Motion<T> {
                 phase,
                 orientation,
             } => {
-                let (s, c) = wrap_angle(*omega * tc + *phase).sincos();
-                let p = center + (u * c + v * s) * *radius;
+                let (s, c) = wrap_angle(omega.times(tc) + *phase).sincos();
+                let p = center + scaled(&(scaled(u, c) + scaled(v, s)), *radius);
                 let vel = if moving {
-                    (v * c - u * s) * (*radius * *omega)
+                    scaled(&(scaled(v, c) - scaled(u, s)), radius.times(*omega))
                 } else {
                     Vector3::zeros()
                 };
@@ -194,10 +199,12 @@ impl<T: Real> Trajectory<T> for Motion<T> {
                 scaling: sc,
             } => {
                 let (a, b, s, ds) = waypoint_segment(points, |p| p.duration, *sc, t, tc, moving)?;
-                let p = a.position + (b.position - a.position) * s;
-                let v = (b.position - a.position) * ds;
-                let pitch = (a.pitch + (b.pitch - a.pitch) * s, (b.pitch - a.pitch) * ds);
-                let roll = (a.roll + (b.roll - a.roll) * s, (b.roll - a.roll) * ds);
+                let d = b.position - a.position;
+                let p = a.position + scaled(&d, s);
+                let v = scaled(&d, ds);
+                let (dp, dr) = (b.pitch - a.pitch, b.roll - a.roll);
+                let pitch = (a.pitch + dp.times(s), dp.times(ds));
+                let roll = (a.roll + dr.times(s), dr.times(ds));
                 cartesian(p, v, pitch, roll, tc)
             }
         }

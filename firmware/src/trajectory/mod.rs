@@ -23,7 +23,7 @@ use crate::motion::{
     CartesianWaypoint, JointWaypoint, MAX_WAYPOINTS, MotionSpec, Orientation, Pitch, Roll,
     TimeScaling,
 };
-use crate::orientation::{Euler, OrientationError, angular_velocity, rotation};
+use crate::orientation::{Euler, EulerTrig, OrientationError};
 use crate::robot::{JOINTS, Joints, Robot};
 use crate::scalar::{Real, atan2, from_f32, from_f64, hypot, is_finite, to_f32, wrap_angle};
 

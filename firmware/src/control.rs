@@ -308,15 +308,19 @@ impl<T: Real> Tracker<T> {
         {
             return T::one();
         }
-        let up = (self.elapsed + config.period)
-            .quotient(config.ramp)
-            .min(T::one());
         // Stopping distance in motion time from a time scale s at deceleration 1 / ramp is
         // s^2 ramp / 2; a floor keeps the end reachable in finite time.
         let remaining = (motion.duration() - self.tau).max(T::zero());
-        let down = crate::scalar::sqrt((from_f64::<T>(2.0) * remaining).quotient(config.ramp))
-            .max(from_f64(0.05));
-        up.min(down).min(T::one())
+        // Both over the ramp by one divisor (fixed point: one reciprocal, the same bits);
+        // `times`: `*`'s bits, without the M0's 64-bit multiply call.
+        let mut over_ramp = [
+            self.elapsed + config.period,
+            from_f64::<T>(2.0).times(remaining),
+        ];
+        T::divide_all(&mut over_ramp, config.ramp);
+        let [up, down] = over_ramp;
+        let down = crate::scalar::sqrt(down).max(from_f64(0.05));
+        up.min(T::one()).min(down).min(T::one())
     }
 
     fn reference(motion: &Motion<T>, t: T) -> Result<Sample<T>, ControlError> {

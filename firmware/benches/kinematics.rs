@@ -173,7 +173,7 @@ fn tick_call<T: Real>(robot: Robot<T>, name: &str) -> impl FnMut() -> bool {
     let config = ControlConfig::new(period);
     let start = Tracker::new(TrackerKind::FeedForward, plan.start);
     // Fail loudly before timing anything if a tick of the circle errs.
-    let mut tracker = start;
+    let mut tracker = start.clone();
     loop {
         match tracker.step(&robot, &motion, &config) {
             Ok(c) if c.done => break,
@@ -181,12 +181,12 @@ fn tick_call<T: Real>(robot: Robot<T>, name: &str) -> impl FnMut() -> bool {
             Err(e) => panic!("{name}: a control tick fails: {e}"),
         }
     }
-    let mut tracker = start;
+    let mut tracker = start.clone();
     move || {
         let c = tracker.step(black_box(&robot), black_box(&motion), &config);
         let done = matches!(c, Ok(ref c) if c.done);
         if done {
-            tracker = start;
+            tracker = start.clone();
         }
         black_box(c).is_ok()
     }

@@ -26,9 +26,7 @@ use core::fmt;
 use nalgebra::Vector3;
 
 use crate::fk::{Pose, Trig, tool_pose_from_trig};
-use crate::ik::{
-    Bases, Branch, IkConfig, IkError, nearest_within_limits, solve as ik_solve, solve_bases,
-};
+use crate::ik::{Bases, IkConfig, IkError, Solutions, solve as ik_solve, solve_bases_into};
 use crate::jacobian::{PlaneJacobian, Twist};
 use crate::orientation::rotation_error;
 use crate::robot::{JOINTS, Joints, Robot};
@@ -150,7 +148,7 @@ pub struct Command<T: Real> {
 /// A tracker's state: its clock, the joints commanded so far and the IK of its last target
 /// (the data of a model/data split; the robot and the motion are passed in, the same ones
 /// for the tracker's life).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Tracker<T: Real> {
     kind: TrackerKind<T>,
     tau: T,
@@ -167,13 +165,12 @@ pub struct Tracker<T: Real> {
     next_reference: Option<(T, Sample<T>)>,
 }
 
-/// A pose, the IK tolerances it was solved with and its solution branches (in an array,
-/// which keeps the tracker `Copy`).
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// A pose, the IK tolerances it was solved with and its solution branches.
+#[derive(Debug, Clone, PartialEq)]
 struct IkCache<T: Real> {
     pose: Pose<T>,
     config: IkConfig<T>,
-    branches: [Option<Branch<T>>; 4],
+    solutions: Solutions<T>,
 }
 
 /// The resolved-rate tracker's rate law at the start of a period, by linearity of the
@@ -269,22 +266,26 @@ impl<T: Real> Tracker<T> {
         let cache = match ik_cache {
             Some(k) if k.config == *ik && same_pose(&k.pose, &pose) => k,
             entry => {
-                // Read where the solve wrote them: moved out of the Result, the branches
-                // were copied once more (a `memcpy` call).
-                let solved = solve_bases(robot, &pose, ik, Bases::WithinLimits);
-                let solutions = solved.as_ref().map_err(|e| *e)?;
-                let mut branches = [None; 4];
-                for (slot, b) in branches.iter_mut().zip(solutions.branches.iter()) {
-                    *slot = Some(*b);
-                }
-                entry.insert(IkCache {
+                // Solved where the cache keeps the branches, not copied there.
+                let k = entry.get_or_insert_with(|| IkCache {
                     pose,
                     config: *ik,
-                    branches,
-                })
+                    solutions: Solutions {
+                        branches: heapless::Vec::new(),
+                    },
+                });
+                (k.pose, k.config) = (pose, *ik);
+                match solve_bases_into(robot, &pose, ik, Bases::WithinLimits, &mut k.solutions) {
+                    Ok(()) => k,
+                    Err(e) => {
+                        // An entry without branches is no entry.
+                        *entry = None;
+                        return Err(e);
+                    }
+                }
             }
         };
-        match nearest_within_limits(cache.branches.iter().flatten(), q) {
+        match cache.solutions.nearest_within_limits(q) {
             Ok(b) => Ok(b.q),
             Err(_) => Ok(ik_solve(robot, &pose, ik)?.nearest_within_limits(q)?.q),
         }
@@ -649,7 +650,7 @@ mod tests {
         let mut fresh = Tracker::new(TrackerKind::FeedForward, start);
         let mut hits = 0;
         for _ in 0..1000 {
-            let before = cached.ik_cache;
+            let before = cached.ik_cache.clone();
             let a = cached.step(&r, &m, &cfg).unwrap();
             if let (Some(b), Sample::Cartesian(c)) = (&before, m.sample(fresh.tau).unwrap()) {
                 let pose = Pose {
@@ -763,19 +764,13 @@ mod tests {
         let q = Joints::from_fn(|i, _| [0.3, 0.4, -0.9, 0.2, 0.1][i]);
         let pose = crate::fk::tool_pose(&r, &q);
         let ik = IkConfig::default();
-        let want = solve_bases(&r, &pose, &ik, Bases::WithinLimits).unwrap();
+        let want = crate::ik::solve_bases(&r, &pose, &ik, Bases::WithinLimits).unwrap();
         assert_eq!(want.branches.len(), 2);
         let sample = still_at(&pose);
         let mut tr = Tracker::new(TrackerKind::FeedForward, q);
         let first = Tracker::joints_of(&mut tr.ik_cache, &tr.q, &r, &sample, &ik).unwrap();
-        let cached: std::vec::Vec<_> = tr
-            .ik_cache
-            .unwrap()
-            .branches
-            .into_iter()
-            .flatten()
-            .collect();
-        assert_eq!(cached, want.branches.as_slice());
+        let cached = tr.ik_cache.as_ref().map(|k| &k.solutions);
+        assert_eq!(cached, Some(&want));
         // From the cache, the same joints: the branch nearest to those commanded.
         assert_eq!(
             Tracker::joints_of(&mut tr.ik_cache, &tr.q, &r, &sample, &ik).unwrap(),
@@ -809,6 +804,26 @@ mod tests {
             Tracker::joints_of(&mut tr.ik_cache, &tr.q, &r, &sample, &ik),
             want
         );
+    }
+
+    #[test]
+    fn an_ik_error_leaves_no_cache_entry() {
+        // A pose cached, then one out of reach: its solve fails, and the cache neither
+        // keeps the first pose's branches nor claims the second pose.
+        let r = Robot::<f64>::lynx();
+        let q = Joints::from_fn(|i, _| [0.3, 0.4, -0.9, 0.2, 0.1][i]);
+        let ik = IkConfig::default();
+        let mut tr = Tracker::new(TrackerKind::FeedForward, q);
+        let pose = crate::fk::tool_pose(&r, &q);
+        Tracker::joints_of(&mut tr.ik_cache, &tr.q, &r, &still_at(&pose), &ik).unwrap();
+        assert!(tr.ik_cache.is_some());
+        let far = Pose {
+            rotation: pose.rotation,
+            translation: pose.translation * 10.0,
+        };
+        let e = Tracker::joints_of(&mut tr.ik_cache, &tr.q, &r, &still_at(&far), &ik);
+        assert!(matches!(e, Err(IkError::Unreachable { .. })), "{e:?}");
+        assert_eq!(tr.ik_cache, None);
     }
 
     #[test]

@@ -264,6 +264,28 @@ pub fn solve_bases<T: Real>(
     config: &IkConfig<T>,
     bases: Bases,
 ) -> Result<Solutions<T>, IkError> {
+    let mut solutions = Solutions {
+        branches: Vec::new(),
+    };
+    solve_bases_into(robot, pose, config, bases, &mut solutions)?;
+    Ok(solutions)
+}
+
+/// [`solve_bases`] into `out`, which it clears first; on error `out` holds no branch. For a
+/// caller that keeps the branches (the tracker's cache): moved out of a `Result`, they were
+/// copied once more (a 170-instruction `memcpy` a tick on the M0).
+// The hint lets `solve_bases` keep its branches local on the host (its IK took 20 % longer
+// through the pointer); on the boards the tracker's call alone is hot, and the images keep
+// their size.
+#[inline]
+pub fn solve_bases_into<T: Real>(
+    robot: &Robot<T>,
+    pose: &Pose<T>,
+    config: &IkConfig<T>,
+    bases: Bases,
+    out: &mut Solutions<T>,
+) -> Result<(), IkError> {
+    out.branches.clear();
     for (index, &x) in pose.rotation.iter().enumerate() {
         if !is_finite(x) {
             return Err(IkError::NotFinite {
@@ -367,7 +389,6 @@ pub fn solve_bases<T: Real>(
     } else {
         &elbows[..]
     };
-    let mut branches: Vec<Branch<T>, 4> = Vec::new();
     for base in [Base::Front, Base::Back] {
         let (q1, sign) = match base {
             Base::Front => (q1_front, T::one()),
@@ -401,7 +422,7 @@ pub fn solve_bases<T: Real>(
             });
             let violation = violation(robot, &q);
             // Capacity 4 is exactly the number of branches.
-            let _ = branches.push(Branch {
+            let _ = out.branches.push(Branch {
                 q,
                 elbow,
                 base,
@@ -409,8 +430,8 @@ pub fn solve_bases<T: Real>(
             });
         }
     }
-    debug_assert!(branches.len() <= 4 && JOINTS == 5);
-    Ok(Solutions { branches })
+    debug_assert!(out.branches.len() <= 4 && JOINTS == 5);
+    Ok(())
 }
 
 /// Column `i` of `a` dotted with column `j` of `b`: entry (i, j) of a^T b.

@@ -193,37 +193,32 @@ impl<T: Real> Solutions<T> {
     /// The branch within the limits nearest (max-norm) to `reference`, or the typed error
     /// naming the first violation of the branch that comes closest.
     pub fn nearest_within_limits(&self, reference: &Joints<T>) -> Result<&Branch<T>, IkError> {
-        nearest_within_limits(self.branches.iter(), reference)
-    }
-}
-
-/// [`Solutions::nearest_within_limits`] over branches held elsewhere (the tracker's cache of
-/// a pose's branches), without gathering them into a [`Solutions`] first.
-pub fn nearest_within_limits<'a, T: Real>(
-    branches: impl Iterator<Item = &'a Branch<T>> + Clone,
-    reference: &Joints<T>,
-) -> Result<&'a Branch<T>, IkError> {
-    let mut best: Option<(&Branch<T>, T)> = None;
-    for b in branches.clone().filter(|b| b.within_limits()) {
-        let d = (b.q - reference).amax();
-        if best.is_none_or(|(_, bd)| d < bd) {
-            best = Some((b, d));
+        let mut best: Option<(&Branch<T>, T)> = None;
+        for b in self.branches.iter().filter(|b| b.within_limits()) {
+            let d = (b.q - reference).amax();
+            if best.is_none_or(|(_, bd)| d < bd) {
+                best = Some((b, d));
+            }
         }
+        if let Some((b, _)) = best {
+            return Ok(b);
+        }
+        let worst = self
+            .branches
+            .iter()
+            .filter_map(|b| b.violation)
+            .min_by(|x, y| {
+                (x.value - x.limit)
+                    .abs()
+                    .partial_cmp(&(y.value - y.limit).abs())
+                    .unwrap_or(core::cmp::Ordering::Equal)
+            });
+        Err(IkError::OutsideLimits(worst.unwrap_or(LimitViolation {
+            joint: 0,
+            value: f32::NAN,
+            limit: f32::NAN,
+        })))
     }
-    if let Some((b, _)) = best {
-        return Ok(b);
-    }
-    let worst = branches.filter_map(|b| b.violation).min_by(|x, y| {
-        (x.value - x.limit)
-            .abs()
-            .partial_cmp(&(y.value - y.limit).abs())
-            .unwrap_or(core::cmp::Ordering::Equal)
-    });
-    Err(IkError::OutsideLimits(worst.unwrap_or(LimitViolation {
-        joint: 0,
-        value: f32::NAN,
-        limit: f32::NAN,
-    })))
 }
 
 fn violation<T: Real>(robot: &Robot<T>, q: &Joints<T>) -> Option<LimitViolation> {

@@ -334,7 +334,8 @@ pub fn solve_bases_into<T: Real>(
     };
     let (vx, vy) = (w[0] + sgn.times(ah_x), w[1] + sgn.times(ah_y));
     let on_axis: T = from_f64(1e-6);
-    let q1_front = if hypot(vx, vy) > on_axis {
+    // The hypotenuse is at least the larger part: most ticks need no root.
+    let q1_front = if vx.abs() > on_axis || vy.abs() > on_axis || hypot(vx, vy) > on_axis {
         atan2(vy, vx)
     } else {
         T::zero()
@@ -343,7 +344,17 @@ pub fn solve_bases_into<T: Real>(
     let n = Vector3::new(-s1, c1, T::zero());
     // How far from feasible: the approach axis' angle out of the plane, or the wrist
     // centre's distance from it over a3, whichever is larger.
-    let angle_a = a.dot(&n).abs().clamp(T::zero(), T::one()).arcsin();
+    let sin_a = a.dot(&n).abs().clamp(T::zero(), T::one());
+    // From 1e-4 rad the arcsine's error (half a unit in the last place and 1.5e-7 in fixed
+    // point with 15 or more fractional bits, a few units in f32) is below the margin
+    // (1 - pi/4) tolerance that the bound below leaves: it decides as the arcsine would.
+    let tolerance_beyond_rounding = config.orientation_tolerance >= from_f64(1e-4);
+    let angle_a = if sin_a + sin_a <= config.orientation_tolerance && tolerance_beyond_rounding {
+        // asin x <= pi x / 2 < 2 x: within tolerance, no arcsine needed.
+        T::zero()
+    } else {
+        sin_a.arcsin()
+    };
     let angle_w = w.dot(&n).abs().quotient(robot.a3);
     let angle = if angle_a > angle_w { angle_a } else { angle_w };
     if angle > config.orientation_tolerance {
@@ -372,12 +383,14 @@ pub fn solve_bases_into<T: Real>(
     // What depends on the elbow alone, computed once for both bases: q3, and the angle
     // the forearm makes with the shoulder-to-wrist line. Elbow straight: up and down
     // coincide, and one is kept.
-    let elbows = [Elbow::Up, Elbow::Down].map(|elbow| {
+    // The two elbows mirror c3: one arctangent serves both q3.
+    let (q3_up, q3_down) = s3.arctan2_mirrored(c3_abs);
+    let elbows = [(Elbow::Up, q3_up), (Elbow::Down, q3_down)].map(|(elbow, q3)| {
         let c3 = match elbow {
             Elbow::Up => c3_abs,
             Elbow::Down => -c3_abs,
         };
-        (elbow, atan2(s3, c3), atan2(a3.times(c3), a2 - a3.times(s3)))
+        (elbow, q3, atan2(a3.times(c3), a2 - a3.times(s3)))
     });
     let elbows = if c3_abs.is_zero() {
         &elbows[..1]
@@ -397,7 +410,11 @@ pub fn solve_bases_into<T: Real>(
         let ar = (a[0].times(c1) + a[1].times(s1)).times(sign);
         let q234 = atan2(-a[2], ar);
         let (s234, c234) = q234.sincos();
-        let (sq1, cq1) = q1.sincos();
+        // The front base's q1 is q1_front: its sine and cosine are known.
+        let (sq1, cq1) = match base {
+            Base::Front => (s1, c1),
+            Base::Back => q1.sincos(),
+        };
         let basis = euler_rotation(sq1, cq1, -s234, c234, T::zero(), T::one());
         // The roll is that of the target's first axis in the basis' first two: two entries
         // of basis^T r, not all nine.
@@ -548,6 +565,71 @@ mod tests {
                 assert!(angle > 0.05 && angle < 0.11, "{angle}")
             }
             other => panic!("{other:?}"),
+        }
+    }
+
+    /// A pose whose approach leaves the arm's plane by `angle`: the wrist centre on the x
+    /// axis, the approach in the y-z plane. Then the plane's normal n (the IK's, through the
+    /// wrist centre and the approach's horizontal part scaled by a3) gives
+    /// a . n = a_y w_x / hypot(w_x, a3 a_y), solved here for a_y.
+    fn tilted_out_of_the_plane<T: Real>(angle: f64) -> (Robot<T>, Pose<T>) {
+        let robot = Robot::<T>::lynx();
+        let (wx, wz, a3) = (0.2, 0.15, to_f32(robot.a3) as f64);
+        let s = angle.sin();
+        let ay = s * wx / (wx * wx - s * s * a3 * a3).sqrt();
+        let az = -(1.0 - ay * ay).sqrt();
+        let d5 = to_f32(robot.d5) as f64;
+        let rotation = [[1.0, 0.0, 0.0], [0.0, az, ay], [0.0, -ay, az]];
+        let pose = Pose {
+            rotation: Matrix3::from_fn(|i, j| from_f64(rotation[i][j])),
+            translation: Vector3::new(wx, d5 * ay, wz + d5 * az).map(from_f64),
+        };
+        (robot, pose)
+    }
+
+    fn out_of_plane_angles_are_judged_by_their_arcsine<T: Real>() {
+        // A tolerance wide enough that the sine and the angle fall on either side of it.
+        let config = IkConfig {
+            orientation_tolerance: from_f64::<T>(0.5),
+            ..IkConfig::default()
+        };
+        // sin 0.51 = 0.488 is within 0.5, the angle is not.
+        let (robot, pose) = tilted_out_of_the_plane::<T>(0.51);
+        match solve(&robot, &pose, &config) {
+            Err(IkError::OrientationInfeasible { angle, .. }) => {
+                assert!((angle - 0.51).abs() < 1e-3, "{angle}")
+            }
+            other => panic!("{other:?}"),
+        }
+        let (robot, pose) = tilted_out_of_the_plane::<T>(0.45);
+        let within = solve(&robot, &pose, &config);
+        assert!(
+            !matches!(within, Err(IkError::OrientationInfeasible { .. })),
+            "{within:?}"
+        );
+    }
+
+    #[test]
+    fn an_angle_out_of_the_plane_beyond_tolerance_is_refused_though_its_sine_is_within() {
+        out_of_plane_angles_are_judged_by_their_arcsine::<f64>();
+        out_of_plane_angles_are_judged_by_their_arcsine::<f32>();
+        out_of_plane_angles_are_judged_by_their_arcsine::<crate::scalar::Fixed>();
+    }
+
+    #[test]
+    fn a_wrist_centre_on_the_base_axis_with_a_vertical_approach_gives_q1_zero() {
+        let r = Robot::<f64>::lynx();
+        // Within 1e-6 of the axis in both parts, the approach straight down.
+        let w = Vector3::new(3e-7, -2e-7, r.d1 + 0.2);
+        let pose = Pose {
+            rotation: Matrix3::new(1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, -1.0),
+            translation: w - Vector3::new(0.0, 0.0, r.d5),
+        };
+        let solutions = solve(&r, &pose, &IkConfig::default()).unwrap();
+        let fronts = solutions.branches.iter().filter(|b| b.base == Base::Front);
+        assert!(fronts.clone().count() > 0);
+        for b in fronts {
+            assert_eq!(b.q[0], 0.0, "{b:?}");
         }
     }
 

@@ -88,6 +88,14 @@ pub trait Real: RealField + Copy {
         atan2_by_octant(self, x)
     }
 
+    /// `(atan2(self, x), atan2(self, -x))`, the angles of a point and of its mirror image
+    /// across the vertical axis: two [`Real::arctan2`] by default; fixed point shares their
+    /// first-quadrant angle ([`fixed::atan2_mirrored`]), the same bits.
+    #[inline]
+    fn arctan2_mirrored(self, x: Self) -> (Self, Self) {
+        (self.arctan2(x), self.arctan2(-x))
+    }
+
     /// `1 / self`. A division by default; fixed point has a faster one ([`fixed::reciprocal`],
     /// saturating at zero): where one divisor serves several quotients, multiplying by its
     /// reciprocal saves the divisions.
@@ -334,6 +342,13 @@ where
     #[inline]
     fn arctan2(self, x: Self) -> Self {
         Self::from_bits(fixed::atan2::<Self>(self.to_bits(), x.to_bits()))
+    }
+
+    /// [`fixed::atan2_mirrored`]: [`Real::arctan2`]'s bits for both.
+    #[inline]
+    fn arctan2_mirrored(self, x: Self) -> (Self, Self) {
+        let (a, b) = fixed::atan2_mirrored::<Self>(self.to_bits(), x.to_bits());
+        (Self::from_bits(a), Self::from_bits(b))
     }
 
     /// Saturated at the largest magnitude (also at zero); within half a unit in the last

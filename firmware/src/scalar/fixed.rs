@@ -552,15 +552,32 @@ pub fn atan2_first_quadrant<T: FracBits>(y: i32, x: i32) -> i32 {
 // Not inlined: a few calls a tick; inlined, its copies and `sqrt`'s took 2.4 KB on the M0.
 #[inline(never)]
 pub fn atan2<T: FracBits>(y: i32, x: i32) -> i32 {
-    const PI_Q29: i32 = (core::f64::consts::PI * (1u32 << 29) as f64 + 0.5) as i32;
+    in_quadrant::<T>(atan2_q30(y.unsigned_abs(), x.unsigned_abs()), y < 0, x < 0)
+}
+
+/// `(atan2(y, x), atan2(y, -x))` for x > `i32::MIN`, [`atan2`]'s bits: both angles place
+/// one first-quadrant angle, so the pair costs one arctangent and one division.
+#[inline(never)]
+pub fn atan2_mirrored<T: FracBits>(y: i32, x: i32) -> (i32, i32) {
     let base = atan2_q30(y.unsigned_abs(), x.unsigned_abs());
-    let angle = if x < 0 {
+    (
+        in_quadrant::<T>(base, y < 0, x < 0),
+        in_quadrant::<T>(base, y < 0, x > 0),
+    )
+}
+
+/// The first-quadrant angle `base` (Q30) placed in its quadrant, in `T::FRAC` fractional
+/// bits: reflected about pi/2 in Q29 when x is negative, rounded once, negated when y is.
+#[inline]
+fn in_quadrant<T: FracBits>(base: i32, y_negative: bool, x_negative: bool) -> i32 {
+    const PI_Q29: i32 = (core::f64::consts::PI * (1u32 << 29) as f64 + 0.5) as i32;
+    let angle = if x_negative {
         let shift = 29 - T::FRAC;
         (PI_Q29 - (base >> 1) + (1 << (shift - 1))) >> shift
     } else {
         q30_to(base, T::FRAC)
     };
-    if y < 0 { -angle } else { angle }
+    if y_negative { -angle } else { angle }
 }
 
 /// 1/sqrt(v) in Q30 for v in Q30 in [0.5, 2): a quadratic estimate on [1, 2) (minimax,
@@ -1262,6 +1279,37 @@ mod tests {
             atan2_first_quadrant::<FixedI16F16>(i32::MIN, i32::MIN),
             51472
         );
+    }
+
+    #[test]
+    fn the_mirrored_pair_is_atan2_of_the_point_and_of_its_mirror_image() {
+        let mut seed = 9u64;
+        let want = |y: i32, x: f64| {
+            if y == 0 && x == 0.0 {
+                0.0
+            } else {
+                (y as f64).atan2(x)
+            }
+        };
+        let mut worst = 0.0f64;
+        for _ in 0..300_000 {
+            advance_seed(&mut seed);
+            let y = ((seed >> 33) as i32) >> (seed % 31);
+            let x = ((seed >> 1) as i32) >> ((seed >> 40) % 31);
+            let x = x.max(i32::MIN + 1);
+            let (a, b) = atan2_mirrored::<FixedI16F16>(y, x);
+            assert_eq!(
+                (a, b),
+                (atan2::<FixedI16F16>(y, x), atan2::<FixedI16F16>(y, -x)),
+                "{y} {x}"
+            );
+            let x = x as f64;
+            worst = worst.max((val::<FixedI16F16>(a) - want(y, x)).abs());
+            worst = worst.max((val::<FixedI16F16>(b) - want(y, -x)).abs());
+        }
+        assert!(worst < 0.5 * U16 + 1e-7, "{worst:e}");
+        assert_eq!(atan2_mirrored::<FixedI16F16>(0, 0), (0, 0));
+        assert_eq!(atan2_mirrored::<FixedI16F16>(0, 1 << 16), (0, 205887));
     }
 
     #[test]

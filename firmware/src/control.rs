@@ -267,14 +267,17 @@ impl<T: Real> Tracker<T> {
             Some(k) if k.config == *ik && same_pose(&k.pose, &pose) => k,
             entry => {
                 // Solved where the cache keeps the branches, not copied there.
-                let k = entry.get_or_insert_with(|| IkCache {
-                    pose,
-                    config: *ik,
-                    solutions: Solutions {
-                        branches: heapless::Vec::new(),
-                    },
-                });
-                (k.pose, k.config) = (pose, *ik);
+                let k = match entry {
+                    Some(k) => {
+                        (k.pose, k.config) = (pose, *ik);
+                        k
+                    }
+                    None => entry.insert(IkCache {
+                        pose,
+                        config: *ik,
+                        solutions: Solutions::default(),
+                    }),
+                };
                 match solve_bases_into(robot, &pose, ik, Bases::WithinLimits, &mut k.solutions) {
                     Ok(()) => k,
                     Err(e) => {
@@ -321,7 +324,7 @@ impl<T: Real> Tracker<T> {
         T::divide_all(&mut over_ramp, config.ramp);
         let [up, down] = over_ramp;
         let down = crate::scalar::sqrt(down).max(from_f64(0.05));
-        up.min(T::one()).min(down).min(T::one())
+        up.min(down).min(T::one())
     }
 
     fn reference(motion: &Motion<T>, t: T) -> Result<Sample<T>, ControlError> {

@@ -189,6 +189,15 @@ pub struct Solutions<T: Real> {
     pub branches: Vec<Branch<T>, 4>,
 }
 
+/// No branches yet: room for [`solve_bases_into`].
+impl<T: Real> Default for Solutions<T> {
+    fn default() -> Self {
+        Solutions {
+            branches: Vec::new(),
+        }
+    }
+}
+
 impl<T: Real> Solutions<T> {
     /// The branch within the limits nearest (max-norm) to `reference`, or the typed error
     /// naming the first violation of the branch that comes closest.
@@ -259,9 +268,7 @@ pub fn solve_bases<T: Real>(
     config: &IkConfig<T>,
     bases: Bases,
 ) -> Result<Solutions<T>, IkError> {
-    let mut solutions = Solutions {
-        branches: Vec::new(),
-    };
+    let mut solutions = Solutions::default();
     solve_bases_into(robot, pose, config, bases, &mut solutions)?;
     Ok(solutions)
 }

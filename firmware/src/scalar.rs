@@ -463,6 +463,11 @@ pub fn sin_cos_f32(x: f32) -> (f32, f32) {
     if !(x.abs() <= SIN_COS_F32_EXACT_RANGE) {
         return sin_cos_f32_far(x);
     }
+    // The kernel's own result at either zero (its reduction turns -0 into +0), without
+    // it: the seed's experiments hold pitch and roll at zero.
+    if x == 0.0 {
+        return (0.0, 1.0);
+    }
     let t = x * FRAC_2_PI + SHIFTER;
     let kf = t - SHIFTER;
     let r = ((x - kf * PIO2_1) - kf * PIO2_2) - kf * PIO2_3;
@@ -722,7 +727,11 @@ mod tests {
 
     #[test]
     fn f32_sin_cos_is_exact_at_zero_and_odd_in_sine() {
-        assert_eq!(sin_cos_f32(0.0), (0.0, 1.0));
+        // Both zeros give +0 and 1, bit for bit: the kernel's reduction makes -0 +0.
+        for zero in [0.0f32, -0.0] {
+            let (s, c) = sin_cos_f32(zero);
+            assert_eq!((s.to_bits(), c.to_bits()), (0, 1.0f32.to_bits()), "{zero}");
+        }
         for x in [0.1f32, 0.7, 1.5, 2.9, 3.5, 100.0] {
             let (s, c) = sin_cos_f32(x);
             let (sn, cn) = sin_cos_f32(-x);

@@ -276,6 +276,11 @@ const TWO_OVER_PI_Q31: i32 = 1_367_130_551;
 /// within half a unit in the last place plus 6e-8 (tested below 1.0 ulp for I16F16 and
 /// below 6e-8 + 0.5 ulp for I8F24 over their ranges against `f64`).
 pub fn sin_cos<T: FracBits>(x: i32) -> (i32, i32) {
+    // The kernels' own result at zero, without them: the seed's experiments hold pitch
+    // and roll at zero, two angles of every Cartesian sample.
+    if x == 0 {
+        return (0, 1 << T::FRAC);
+    }
     const S1: i32 = q30(-0.16666666641626524);
     const S2: i32 = q30(0.008333329385889463);
     const S3: i32 = q30(-0.00019839334836096632);
@@ -1214,6 +1219,15 @@ mod tests {
         // k pi/2 beyond 40 rad: the reduction adds up to 2^-31 |k| (1e-5 at 32767 rad).
         assert!(sparse < 0.5 * U16 + 1.1e-5, "sparse {sparse:e}");
         assert_eq!(sin_cos::<FixedI16F16>(0), (0, 1 << 16));
+    }
+
+    #[test]
+    fn sin_cos_of_zero_is_zero_and_one_exactly_in_every_format() {
+        assert_eq!(sin_cos::<simba::scalar::FixedI17F15>(0), (0, 1 << 15));
+        assert_eq!(sin_cos::<FixedI16F16>(0), (0, 1 << 16));
+        assert_eq!(sin_cos::<simba::scalar::FixedI11F21>(0), (0, 1 << 21));
+        assert_eq!(sin_cos::<FixedI8F24>(0), (0, 1 << 24));
+        assert_eq!(sin_cos::<simba::scalar::FixedI4F28>(0), (0, 1 << 28));
     }
 
     #[test]

@@ -532,7 +532,8 @@ const PIO2_Q30: i32 = q30(core::f64::consts::FRAC_PI_2);
 /// Within 1e-7 of the exact angle.
 fn atan2_q30(ay: u32, ax: u32) -> i32 {
     if ay <= ax {
-        if ax == 0 {
+        // On an axis (zero for both zero): what the kernels give, without them.
+        if ay == 0 {
             return 0;
         }
         atan_q30(div_q30(ay, ax))
@@ -1324,6 +1325,18 @@ mod tests {
         assert!(worst < 0.5 * U16 + 1e-7, "{worst:e}");
         assert_eq!(atan2_mirrored::<FixedI16F16>(0, 0), (0, 0));
         assert_eq!(atan2_mirrored::<FixedI16F16>(0, 1 << 16), (0, 205887));
+    }
+
+    #[test]
+    fn a_point_on_the_x_axis_has_angle_zero_or_pi_exactly() {
+        const PI_16: i32 = 205887;
+        for k in 0..31 {
+            for x in [1i32 << k, (1i32 << k) | 1, i32::MAX >> (30 - k)] {
+                assert_eq!(atan2::<FixedI16F16>(0, x), 0, "{x}");
+                assert_eq!(atan2::<FixedI16F16>(0, -x), PI_16, "{x}");
+                assert_eq!(atan2_q30(0, x as u32), 0, "{x}");
+            }
+        }
     }
 
     #[test]

@@ -450,6 +450,10 @@ pub fn ratio<T: FracBits>(n: i32, d: i32) -> i32 {
 // Not inlined: inlined copies grew the M0 image by 2.8 KB, for 1.4 % of its Cartesian tick.
 #[inline(never)]
 pub fn quotient<T: FracBits>(n: i32, d: i32) -> i32 {
+    // Zero over anything is zero, as the reciprocal's product gives it.
+    if n == 0 {
+        return 0;
+    }
     Divisor::new::<T>(d).divide(n)
 }
 
@@ -1325,6 +1329,23 @@ mod tests {
         assert!(worst < 0.5 * U16 + 1e-7, "{worst:e}");
         assert_eq!(atan2_mirrored::<FixedI16F16>(0, 0), (0, 0));
         assert_eq!(atan2_mirrored::<FixedI16F16>(0, 1 << 16), (0, 205887));
+    }
+
+    #[test]
+    fn zero_over_any_divisor_is_zero() {
+        for k in 0..31 {
+            for d in [
+                0,
+                1i32 << k,
+                -(1i32 << k),
+                (1i32 << k) | 1,
+                i32::MIN,
+                i32::MAX,
+            ] {
+                assert_eq!(quotient::<FixedI16F16>(0, d), 0, "{d}");
+                assert_eq!(quotient::<simba::scalar::FixedI11F21>(0, d), 0, "{d}");
+            }
+        }
     }
 
     #[test]

@@ -392,13 +392,8 @@ pub fn solve_bases_into<T: Real>(
     // coincide, and one is kept.
     // The two elbows mirror c3: one arctangent serves both q3.
     let (q3_up, q3_down) = s3.arctan2_mirrored(c3_abs);
-    let elbows = [(Elbow::Up, q3_up), (Elbow::Down, q3_down)].map(|(elbow, q3)| {
-        let c3 = match elbow {
-            Elbow::Up => c3_abs,
-            Elbow::Down => -c3_abs,
-        };
-        (elbow, q3, atan2(a3.times(c3), a2 - a3.times(s3)))
-    });
+    let elbows = [(Elbow::Up, c3_abs, q3_up), (Elbow::Down, -c3_abs, q3_down)]
+        .map(|(elbow, c3, q3)| (elbow, q3, atan2(a3.times(c3), a2 - a3.times(s3))));
     let elbows = if c3_abs.is_zero() {
         &elbows[..1]
     } else {
